@@ -1,0 +1,122 @@
+"""Exceptions of :mod:`robust_region`.
+
+Every error raised on purpose by this package derives from
+:class:`RobustRegionError`, so that callers can catch ours and only ours.
+Each subclass carries the offending values as attributes.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+
+class RobustRegionError(Exception):
+    """Root of all errors raised by :mod:`robust_region`."""
+
+
+class InvalidInputError(RobustRegionError, ValueError):
+    """A user-supplied value is malformed.
+
+    Attributes:
+        field: Name of the offending field (e.g. ``"contacts[2].friction"``).
+        value: The offending value.
+        reason: What is wrong with it.
+    """
+
+    def __init__(self, field: str, value: Any, reason: str) -> None:
+        self.field = field
+        self.value = value
+        self.reason = reason
+        super().__init__(f"{field}: {reason} (got {_short(value)})")
+
+
+class SolverError(RobustRegionError):
+    """A convex solver did not return a usable solution.
+
+    Attributes:
+        status: The solver's status string (e.g. ``"InsufficientProgress"``).
+        direction: The search direction of the failed support query, if any.
+    """
+
+    def __init__(
+        self,
+        status: str,
+        direction: np.ndarray | None = None,
+        detail: str = "",
+    ) -> None:
+        self.status = status
+        self.direction = None if direction is None else np.array(direction)
+        where = ""
+        if direction is not None:
+            text = np.array2string(np.asarray(direction), precision=4)
+            where = f" in direction {text}"
+        extra = f": {detail}" if detail else ""
+        super().__init__(f"SOCP solver returned status {status}{where}{extra}")
+
+
+class UnboundedRegionError(SolverError):
+    """The support query is unbounded: a safeguard is missing.
+
+    Raised when the projected region is unbounded in some direction, which
+    happens for bilateral stances (opposite contact normals) without a CoM
+    bounding ball or a force limit (paper section II-B).
+    """
+
+    def __init__(self, direction: np.ndarray | None = None) -> None:
+        super().__init__(
+            "DualInfeasible",
+            direction,
+            "the region is unbounded in this direction; add a CoM bounding "
+            "ball ('com_ball') or a contact force limit ('force_limit') to "
+            "the stance",
+        )
+
+
+class InfeasibleError(SolverError):
+    """The equilibrium problem has no solution at all.
+
+    Raised when no CoM position admits (robust) equilibrium: the stance has
+    no static equilibrium, or no robust equilibrium for the given set of
+    accelerations.
+    """
+
+    def __init__(self, what: str, direction: np.ndarray | None = None):
+        super().__init__("PrimalInfeasible", direction, what)
+
+
+class EmptyRegionError(RobustRegionError):
+    """The region is empty or flat (no interior).
+
+    Attributes:
+        reason: Why the region is considered empty.
+    """
+
+    def __init__(self, reason: str) -> None:
+        self.reason = reason
+        super().__init__(reason)
+
+
+class GeometryError(RobustRegionError):
+    """A polyhedral computation (qhull or cddlib) failed or is inconsistent."""
+
+
+class FormatError(RobustRegionError, ValueError):
+    """A JSON document does not follow its format.
+
+    Attributes:
+        key: Path of the offending key, e.g. ``"contacts[0].normal"``.
+    """
+
+    def __init__(self, key: str, reason: str) -> None:
+        self.key = key
+        self.reason = reason
+        super().__init__(f"{key}: {reason}")
+
+
+def _short(value: Any, limit: int = 80) -> str:
+    text = repr(value)
+    if isinstance(value, np.ndarray):
+        text = np.array2string(value, precision=6, threshold=12)
+    return text if len(text) <= limit else text[: limit - 3] + "..."

@@ -1,0 +1,251 @@
+"""Recursive projection in the plane (Bretl & Lall; paper section II-A).
+
+Given a support oracle of a convex region :math:`p \\subset R^2`, which
+returns a point :math:`v^* \\in \\arg\\max_{v \\in p} d^T v`, the algorithm
+keeps
+
+* an inner approximation: the convex hull of the support points found,
+* an outer approximation: the intersection of the half-planes
+  :math:`d_i^T x \\le d_i^T v_i`,
+
+whose difference is a disjoint union of triangles, one per inner edge
+:math:`(v_i, v_{i+1})`, with apex :math:`w_i` where the two supporting lines
+meet. Each step queries the outward normal of the edge whose triangle has
+the largest area, and splits that triangle in two.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from .exceptions import EmptyRegionError, GeometryError
+from .polygon import Polygon
+
+LOGGER = logging.getLogger(__name__)
+
+SupportFunction2D = Callable[[np.ndarray], np.ndarray]
+
+#: Support points closer than this are considered equal [m].
+POINT_TOL = 1e-9
+
+
+@dataclass
+class _Support:
+    angle: float
+    direction: np.ndarray
+    point: np.ndarray
+    offset: float
+
+
+def _line_intersection(a: _Support, b: _Support) -> np.ndarray | None:
+    (a0, a1), (b0, b1) = a.direction, b.direction
+    det = a0 * b1 - a1 * b0
+    if abs(det) < 1e-14:
+        return None
+    return np.array(
+        [
+            (a.offset * b1 - a1 * b.offset) / det,
+            (a0 * b.offset - a.offset * b0) / det,
+        ]
+    )
+
+
+def _triangle_area(a: np.ndarray, w: np.ndarray, b: np.ndarray) -> float:
+    return 0.5 * abs(
+        (w[0] - a[0]) * (b[1] - a[1]) - (w[1] - a[1]) * (b[0] - a[0])
+    )
+
+
+@dataclass
+class RecursiveProjection2D:
+    """Inner and outer polygon approximations refined by support queries.
+
+    Args:
+        support: Oracle ``d -> v*`` (unit direction in, point in [m] out).
+        init_directions: Initial directions; default three at 120 degrees,
+            whose supporting lines always bound a triangle.
+        point_tol: Support points closer than this are merged [m].
+
+    Raises:
+        EmptyRegionError: The region is flat (a segment or a point).
+    """
+
+    support: SupportFunction2D
+    init_directions: npt.ArrayLike | None = None
+    point_tol: float = POINT_TOL
+    supports: list[_Support] = field(default_factory=list, init=False)
+    iterations: int = field(default=0, init=False)
+    support_calls: int = field(default=0, init=False)
+    support_time: float = field(default=0.0, init=False)
+    geometry_time: float = field(default=0.0, init=False)
+    history: list[tuple[int, float, float]] = field(
+        default_factory=list, init=False
+    )
+
+    def __post_init__(self) -> None:
+        """Query the initial directions."""
+        if self.init_directions is None:
+            angles = np.array([0.0, 2 * np.pi / 3, 4 * np.pi / 3]) + 0.1
+            dirs = np.column_stack([np.cos(angles), np.sin(angles)])
+        else:
+            dirs = np.atleast_2d(np.asarray(self.init_directions, float))
+            dirs = dirs / np.linalg.norm(dirs, axis=1)[:, None]
+        for d in dirs:
+            self._insert(self._query(d))
+        gaps = np.diff(
+            [s.angle for s in self.supports]
+            + [self.supports[0].angle + 2 * np.pi]
+        )
+        if np.max(gaps) >= np.pi:
+            raise GeometryError(
+                "initial directions do not positively span the plane: the "
+                "outer approximation would be unbounded"
+            )
+        self._areas = [self._area(i) for i in range(len(self.supports))]
+        self._check_not_flat()
+        pts = np.array([s.point for s in self.supports])
+        x, y = pts[:, 0], pts[:, 1]
+        self._inner_area = 0.5 * float(
+            np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)
+        )
+        self._record()
+
+    def _query(self, direction: np.ndarray) -> _Support:
+        start = time.perf_counter()
+        point = np.asarray(self.support(direction), dtype=float)
+        self.support_time += time.perf_counter() - start
+        self.support_calls += 1
+        angle = float(np.arctan2(direction[1], direction[0])) % (2 * np.pi)
+        return _Support(angle, direction, point, float(direction @ point))
+
+    def _points(self) -> np.ndarray:
+        return np.array([s.point for s in self.supports])
+
+    def _insert(self, item: _Support) -> int:
+        angles = [s.angle for s in self.supports]
+        index = int(np.searchsorted(angles, item.angle))
+        self.supports.insert(index, item)
+        return index
+
+    def _area(self, i: int) -> float:
+        """Area of the uncertainty triangle between supports i and i+1."""
+        a = self.supports[i]
+        b = self.supports[(i + 1) % len(self.supports)]
+        dx, dy = a.point - b.point
+        if dx * dx + dy * dy <= self.point_tol**2:
+            return 0.0
+        w = _line_intersection(a, b)
+        if w is None:
+            return 0.0
+        return _triangle_area(a.point, w, b.point)
+
+    def _check_not_flat(self) -> None:
+        pts = np.array([s.point for s in self.supports])
+        centered = pts - pts.mean(axis=0)
+        if np.linalg.matrix_rank(centered, tol=self.point_tol) < 2:
+            raise EmptyRegionError(
+                "the region is flat: every support point lies on one line "
+                f"(points {np.array2string(pts, precision=4)}); collinear "
+                "contacts or an empty interior"
+            )
+
+    def _record(self) -> None:
+        self.history.append(
+            (self.support_calls, self.inner_area, self.outer_area)
+        )
+
+    @property
+    def inner_area(self) -> float:
+        """Area of the inner approximation [m^2]."""
+        return self._inner_area
+
+    @property
+    def outer_area(self) -> float:
+        """Area of the outer approximation [m^2]."""
+        return self.inner_area + float(np.sum(self._areas))
+
+    @property
+    def relative_gap(self) -> float:
+        """:math:`(A_{out} - A_{in}) / A_{in}` [-]."""
+        return float(np.sum(self._areas)) / max(self.inner_area, 1e-300)
+
+    def step(self, direction: npt.ArrayLike | None = None) -> None:
+        """One iteration: query the normal of the largest triangle's edge.
+
+        Args:
+            direction: Optional direction to query instead (used to refine
+                toward given points); it must point into one triangle.
+        """
+        start = time.perf_counter()
+        if direction is None:
+            i = int(np.argmax(self._areas))
+            a = self.supports[i].point
+            b = self.supports[(i + 1) % len(self.supports)].point
+            edge = b - a
+            d = np.array([edge[1], -edge[0]]) / np.linalg.norm(edge)
+        else:
+            d = np.asarray(direction, dtype=float)
+            d = d / np.linalg.norm(d)
+        self.geometry_time += time.perf_counter() - start
+        item = self._query(d)
+        start = time.perf_counter()
+        # The true support value is at least that of every known point:
+        # an interior-point solution slightly inside must not cut the
+        # outer approximation into the inner one.
+        known = float(np.max(self._points() @ d))
+        if item.offset < known:
+            item.offset = known
+        index = self._insert(item)
+        n = len(self.supports)
+        prev = (index - 1) % n
+        a, b = self.supports[prev].point, self.supports[(index + 1) % n].point
+        v = item.point
+        self._inner_area += 0.5 * float(
+            (v[0] - a[0]) * (b[1] - a[1]) - (v[1] - a[1]) * (b[0] - a[0])
+        )
+        self._areas.insert(index, 0.0)
+        self._areas[prev] = self._area(prev)
+        self._areas[index] = self._area(index)
+        self.iterations += 1
+        self.geometry_time += time.perf_counter() - start
+        self._record()
+
+    def run(
+        self, *, tol: float = 1e-3, abs_tol: float = 0.0, max_iter: int = 500
+    ) -> None:
+        """Refine until the relative area gap is <= ``tol``.
+
+        Args:
+            tol: Relative gap :math:`(A_{out} - A_{in})/A_{in}` [-].
+            abs_tol: Absolute gap [m^2].
+            max_iter: Maximum number of iterations (support queries after
+                the initial ones).
+        """
+        while self.iterations < max_iter:
+            gap = float(np.sum(self._areas))
+            if gap <= abs_tol or gap <= tol * self.inner_area:
+                break
+            self.step()
+
+    def inner(self) -> Polygon:
+        """Inner approximation (certified points' hull)."""
+        return Polygon.from_vertices([s.point for s in self.supports])
+
+    def outer(self) -> Polygon:
+        """Outer approximation: vertices are the triangles' apexes."""
+        vertices = []
+        n = len(self.supports)
+        for i in range(n):
+            a, b = self.supports[i], self.supports[(i + 1) % n]
+            vertices.append(a.point)
+            if self._areas[i] > 0.0:
+                w = _line_intersection(a, b)
+                if w is not None:
+                    vertices.append(w)
+        return Polygon.from_vertices(np.array(vertices))

@@ -1,0 +1,265 @@
+"""Public entry points: CoM regions of (robust) static equilibrium.
+
+* :func:`static_polygon`: the 2D static stability polygon (section II-A);
+* :func:`robust_polygon`: the robust 2D polygon at a fixed CoM height
+  (eq. 35-36, section VIII-C);
+
+Each returns a :class:`Region` holding an inner approximation (every point
+of it is certified to be in equilibrium, up to the solver's tolerance) and
+an outer approximation (every point outside is certified not to be).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from .equilibrium import contact_rank
+from .exceptions import EmptyRegionError, InvalidInputError
+from .projection2d import RecursiveProjection2D
+from .socp import build_support_problem
+from .solver import SupportOracle
+from .stance import Stance
+
+
+class ConvexSet(Protocol):
+    """What a region's inner and outer approximations provide."""
+
+    A: np.ndarray
+    b: np.ndarray
+    vertices: np.ndarray
+
+    @property
+    def measure(self) -> float:
+        """Area [m^2] or volume [m^3]."""
+        ...  # pragma: no cover
+
+    def contains(self, points: npt.ArrayLike, tol: float = 0.0) -> np.ndarray:
+        """Vectorized membership."""
+        ...  # pragma: no cover
+
+
+@dataclass(frozen=True)
+class Region:
+    """A CoM region with its inner and outer approximations.
+
+    Attributes:
+        dimension: 2 for polygons (CoM :math:`(x, y)`), 3 for polyhedra.
+        method: ``"recursive"``, ``"bounds"`` or ``"prisms"``.
+        inner: Inner approximation (conservative: certified points).
+        outer: Outer approximation.
+        iterations: Refinement iterations after initialization.
+        solver_calls: SOCPs solved.
+        time_s: Wall time [s].
+        timings: Split of the wall time [s] (e.g. ``"socp"``,
+            ``"geometry"``).
+        height: CoM height of a polygon [m] (None for 3D regions).
+        accelerations: Gravito-inertial vectors the region is robust to,
+            (K, 3) [m/s^2]; for the bounds method, the ball's centre.
+        radius: Radius of the ball G for the bounds method [m/s^2].
+    """
+
+    dimension: int
+    method: str
+    inner: Any
+    outer: Any
+    iterations: int
+    solver_calls: int
+    time_s: float
+    timings: Mapping[str, float] = field(default_factory=dict)
+    height: float | None = None
+    accelerations: np.ndarray | None = None
+    radius: float | None = None
+
+    @property
+    def measure_inner(self) -> float:
+        """Area [m^2] or volume [m^3] of the inner approximation."""
+        return float(self.inner.measure)
+
+    @property
+    def measure_outer(self) -> float:
+        """Area [m^2] or volume [m^3] of the outer approximation."""
+        return float(self.outer.measure)
+
+    @property
+    def relative_gap(self) -> float:
+        """:math:`(M_{out} - M_{in}) / M_{in}` [-]."""
+        return (self.measure_outer - self.measure_inner) / self.measure_inner
+
+    @property
+    def A(self) -> np.ndarray:
+        """H-rep rows of the inner approximation (``A x <= b``)."""
+        return np.asarray(self.inner.A)
+
+    @property
+    def b(self) -> np.ndarray:
+        """H-rep offsets of the inner approximation [m]."""
+        return np.asarray(self.inner.b)
+
+    def contains(
+        self,
+        points: npt.ArrayLike,
+        tol: float = 0.0,
+        *,
+        approximation: str = "inner",
+    ) -> np.ndarray:
+        """Vectorized membership in one of the approximations.
+
+        Args:
+            points: Shape (N, dimension) [m].
+            tol: Slack on each inequality [m].
+            approximation: ``"inner"`` (conservative, default) or
+                ``"outer"``.
+
+        Returns:
+            Boolean mask of shape (N,).
+        """
+        if approximation == "inner":
+            return self.inner.contains(points, tol)
+        if approximation == "outer":
+            return self.outer.contains(points, tol)
+        raise InvalidInputError(
+            "approximation", approximation, "expected 'inner' or 'outer'"
+        )
+
+
+def _default_height(stance: Stance) -> float:
+    return 0.0 if stance.com_ball is None else float(stance.com_ball.center[2])
+
+
+def _check_stance_rank(stance: Stance) -> None:
+    rank = contact_rank(stance)
+    if rank < 6:
+        raise EmptyRegionError(
+            f"degenerate stance: the contact matrix A1 has rank {rank} < 6 "
+            "(all contacts collinear or a single contact), so the CoM "
+            "region has no interior"
+        )
+
+
+def _polygon_region(
+    stance: Stance,
+    accelerations: np.ndarray | None,
+    height: float | None,
+    *,
+    tol: float,
+    max_iter: int,
+    solver_options: Mapping[str, Any],
+) -> Region:
+    if tol < 0 or not np.isfinite(tol):
+        raise InvalidInputError("tol", tol, "must be finite and >= 0")
+    if max_iter < 0:
+        raise InvalidInputError("max_iter", max_iter, "must be >= 0")
+    start = time.perf_counter()
+    _check_stance_rank(stance)
+    h = _default_height(stance) if height is None else float(height)
+    problem = build_support_problem(stance, accelerations, height=h)
+    oracle = SupportOracle(problem, **solver_options)
+    engine = RecursiveProjection2D(oracle)
+    engine.run(tol=tol, max_iter=max_iter)
+    inner, outer = engine.inner(), engine.outer()
+    elapsed = time.perf_counter() - start
+    return Region(
+        dimension=2,
+        method="recursive",
+        inner=inner,
+        outer=outer,
+        iterations=engine.iterations,
+        solver_calls=oracle.calls,
+        time_s=elapsed,
+        timings={
+            "socp": oracle.time,
+            "geometry": elapsed - oracle.time,
+        },
+        height=h,
+        accelerations=problem.accelerations,
+    )
+
+
+def static_polygon(
+    stance: Stance,
+    *,
+    tol: float = 1e-3,
+    max_iter: int = 500,
+    height: float | None = None,
+    **solver_options: Any,
+) -> Region:
+    """Static stability polygon by recursive projection (section II-A).
+
+    The set of CoM positions :math:`c` for which forces satisfy eq. (1),
+    projected on the horizontal plane: with a vertical gravity the
+    equilibrium does not depend on :math:`c_z`, so the polygon is the
+    cross-section at any height. With a CoM ball the projection of the
+    ball is a disc of the ball's radius: the cross-section is taken at the
+    ball's centre height, where it is exactly that disc.
+
+    Args:
+        stance: Contacts, mass, gravity and safeguards.
+        tol: Stop when :math:`(A_{out} - A_{in}) / A_{in} \\le tol` [-].
+        max_iter: Maximum refinement iterations.
+        height: Cross-section height [m]; defaults to the CoM ball's centre
+            height, else 0. Only matters for a non-vertical gravity or a
+            CoM ball.
+        **solver_options: Clarabel settings (e.g. ``tol_feas=1e-9``).
+
+    Returns:
+        The polygon region (``dimension == 2``).
+
+    Raises:
+        EmptyRegionError: Collinear contacts or a flat region.
+        InfeasibleError: The stance admits no static equilibrium.
+        UnboundedRegionError: The region is unbounded (bilateral contacts
+            without a CoM ball or force limit).
+        SolverError: Other solver failures.
+    """
+    return _polygon_region(
+        stance,
+        None,
+        height,
+        tol=tol,
+        max_iter=max_iter,
+        solver_options=solver_options,
+    )
+
+
+def robust_polygon(
+    stance: Stance,
+    accelerations: npt.ArrayLike,
+    height: float,
+    *,
+    tol: float = 1e-3,
+    max_iter: int = 500,
+    **solver_options: Any,
+) -> Region:
+    """Robust 2D polygon at a fixed CoM height (eq. 35-36).
+
+    The CoM positions :math:`c = (x, y, h)` such that a force set exists
+    for every :math:`g_k`: the cross-section at :math:`c_z = h` of the
+    robust polyhedron.
+
+    Args:
+        stance: Contacts, mass and safeguards.
+        accelerations: Vertices :math:`g_k` of G, shape (K, 3) [m/s^2], or
+            an object with an ``accelerations`` attribute.
+        height: CoM height :math:`h` [m].
+        tol: Relative area gap [-].
+        max_iter: Maximum refinement iterations.
+        **solver_options: Clarabel settings.
+
+    Returns:
+        The polygon region at that height.
+    """
+    gs = getattr(accelerations, "accelerations", accelerations)
+    return _polygon_region(
+        stance,
+        np.asarray(gs, dtype=float),
+        height,
+        tol=tol,
+        max_iter=max_iter,
+        solver_options=solver_options,
+    )

@@ -1,0 +1,270 @@
+"""Clarabel backend: solves the conic problems of :mod:`robust_region.socp`.
+
+This is the only module that imports clarabel. Statuses are mapped to our
+exceptions: ``Solved`` is accepted; ``AlmostSolved`` only when our own
+primal residual check passes within ``almost_tol``; ``PrimalInfeasible``
+raises :class:`~robust_region.exceptions.InfeasibleError`,
+``DualInfeasible`` (unbounded objective) raises
+:class:`~robust_region.exceptions.UnboundedRegionError`, and every other
+status raises :class:`~robust_region.exceptions.SolverError`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import clarabel
+import numpy as np
+import numpy.typing as npt
+import scipy.sparse as sp
+
+from .exceptions import InfeasibleError, SolverError, UnboundedRegionError
+from .socp import NONNEG, SOC, ZERO, ConicProblem, SupportProblem
+
+#: Primal residual (scaled units) accepted for ``AlmostSolved`` [-].
+ALMOST_SOLVED_TOL = 1e-6
+
+_STATUS = clarabel.SolverStatus
+
+
+def _cones(problem: ConicProblem) -> list[Any]:
+    kinds = {
+        ZERO: clarabel.ZeroConeT,
+        NONNEG: clarabel.NonnegativeConeT,
+        SOC: clarabel.SecondOrderConeT,
+    }
+    return [kinds[kind](dim) for kind, dim in problem.cones]
+
+
+def make_settings(**options: Any) -> Any:
+    """Clarabel settings for one solver, quiet by default.
+
+    Args:
+        **options: Attributes of ``clarabel.DefaultSettings`` to override,
+            e.g. ``tol_gap_rel=1e-9`` or ``max_iter=100``.
+
+    Returns:
+        A fresh ``clarabel.DefaultSettings``.
+    """
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    for key, value in options.items():
+        if not hasattr(settings, key):
+            raise SolverError("InvalidSettings", None, f"unknown option {key}")
+        setattr(settings, key, value)
+    return settings
+
+
+def primal_violation(problem: ConicProblem, x: np.ndarray) -> float:
+    """Largest violation of :math:`b - A x \\in K` at ``x`` (scaled units).
+
+    Args:
+        problem: Conic data.
+        x: Candidate solution.
+
+    Returns:
+        The maximum over cones of the equality residual, the negative part
+        of non-negative slacks, and :math:`\\|v\\| - t` for cones
+        :math:`(t, v)`; zero when ``x`` is feasible.
+    """
+    s = problem.b - problem.A @ x
+    worst = 0.0
+    row = 0
+    for kind, dim in problem.cones:
+        block = s[row : row + dim]
+        if kind == ZERO:
+            worst = max(worst, float(np.max(np.abs(block))))
+        elif kind == NONNEG:
+            worst = max(worst, float(-np.min(block)))
+        else:
+            worst = max(worst, float(np.linalg.norm(block[1:]) - block[0]))
+        row += dim
+    return worst
+
+
+@dataclass(frozen=True)
+class ConicSolution:
+    """A solution accepted by :func:`solve_conic`.
+
+    Attributes:
+        x: Primal solution.
+        objective: :math:`q^T x`.
+        status: Clarabel status name.
+        iterations: Interior-point iterations.
+        solve_time: Solver time [s].
+    """
+
+    x: np.ndarray
+    objective: float
+    status: str
+    iterations: int
+    solve_time: float
+
+
+class ConicSolver:
+    """A clarabel solver whose cost vector can be changed between solves.
+
+    Building the solver (symbolic factorization) happens once; each
+    :meth:`solve` with a new ``q`` only updates the cost, which is what a
+    recursive projection needs.
+
+    Args:
+        problem: The conic data.
+        almost_tol: Primal residual accepted for ``AlmostSolved`` [-].
+        **options: Clarabel settings (see :func:`make_settings`).
+    """
+
+    def __init__(
+        self,
+        problem: ConicProblem,
+        *,
+        almost_tol: float = ALMOST_SOLVED_TOL,
+        **options: Any,
+    ) -> None:
+        self.problem = problem
+        self.almost_tol = almost_tol
+        self.calls = 0
+        self.time = 0.0
+        P = sp.csc_matrix((problem.n_vars, problem.n_vars))
+        try:
+            self._solver = clarabel.DefaultSolver(
+                P,
+                np.asarray(problem.q, dtype=float),
+                problem.A,
+                np.asarray(problem.b, dtype=float),
+                _cones(problem),
+                make_settings(**options),
+            )
+        except BaseException as exn:  # clarabel raises PanicException
+            raise SolverError("SetupFailed", None, str(exn)) from exn
+        self._q = np.asarray(problem.q, dtype=float)
+
+    def solve(
+        self,
+        q: npt.ArrayLike | None = None,
+        *,
+        direction: np.ndarray | None = None,
+    ) -> ConicSolution:
+        """Solve with cost ``q`` (or the current one) and check the status.
+
+        Args:
+            q: New cost vector.
+            direction: Search direction reported in errors.
+
+        Returns:
+            The accepted solution.
+
+        Raises:
+            InfeasibleError: ``PrimalInfeasible``.
+            UnboundedRegionError: ``DualInfeasible``.
+            SolverError: Any other status that is not accepted.
+        """
+        start = time.perf_counter()
+        if q is not None:
+            q_ = np.asarray(q, dtype=float)
+            if not np.array_equal(q_, self._q):
+                self._solver.update(q=q_)
+                self._q = q_
+        try:
+            solution = self._solver.solve()
+        except BaseException as exn:  # pragma: no cover - clarabel panic
+            raise SolverError("Panic", direction, str(exn)) from exn
+        self.calls += 1
+        self.time += time.perf_counter() - start
+        status = solution.status
+        x = np.asarray(solution.x, dtype=float)
+        name = str(status)
+        if status == _STATUS.Solved:
+            pass
+        elif status == _STATUS.AlmostSolved:
+            violation = primal_violation(self.problem, x)
+            if violation > self.almost_tol:
+                raise SolverError(
+                    name,
+                    direction,
+                    f"primal violation {violation:.3g} > {self.almost_tol}",
+                )
+        elif status in (
+            _STATUS.PrimalInfeasible,
+            _STATUS.AlmostPrimalInfeasible,
+        ):
+            raise InfeasibleError(
+                "no force distribution satisfies the constraints", direction
+            )
+        elif status in (_STATUS.DualInfeasible, _STATUS.AlmostDualInfeasible):
+            raise UnboundedRegionError(direction)
+        else:
+            raise SolverError(name, direction)
+        return ConicSolution(
+            x=x,
+            objective=float(solution.obj_val),
+            status=name,
+            iterations=int(solution.iterations),
+            solve_time=float(solution.solve_time),
+        )
+
+
+@dataclass(frozen=True)
+class SupportPoint:
+    """Result of one support query.
+
+    Attributes:
+        direction: The query direction (unit) in CoM coordinates.
+        com: The extremal CoM :math:`c^*` [m], shape (3,).
+        point: Its free coordinates :math:`z^*` (2 or 3 values) [m].
+        forces: Contact forces [N], shape (K, n, 3).
+    """
+
+    direction: np.ndarray
+    com: np.ndarray
+    point: np.ndarray
+    forces: np.ndarray
+
+
+class SupportOracle:
+    """Support function of a CoM region: ``d -> argmax d^T z``.
+
+    Args:
+        problem: A support problem from
+            :func:`~robust_region.socp.build_support_problem`.
+        **options: Clarabel settings.
+    """
+
+    def __init__(self, problem: SupportProblem, **options: Any) -> None:
+        self.problem = problem
+        self.solver = ConicSolver(problem.conic, **options)
+
+    @property
+    def calls(self) -> int:
+        """Number of SOCPs solved so far."""
+        return self.solver.calls
+
+    @property
+    def time(self) -> float:
+        """Time spent in clarabel so far [s]."""
+        return self.solver.time
+
+    def query(self, direction: npt.ArrayLike) -> SupportPoint:
+        """Solve the support SOCP in ``direction``.
+
+        Raises:
+            InfeasibleError: No CoM admits (robust) equilibrium.
+            UnboundedRegionError: The region is unbounded along
+                ``direction`` (missing safeguard).
+            SolverError: Other solver failures.
+        """
+        d = np.asarray(direction, dtype=float)
+        solution = self.solver.solve(self.problem.cost(d), direction=d)
+        x = solution.x
+        return SupportPoint(
+            direction=d,
+            com=self.problem.com(x),
+            point=x[: self.problem.dimension].copy(),
+            forces=self.problem.forces(x),
+        )
+
+    def __call__(self, direction: npt.ArrayLike) -> np.ndarray:
+        """Free coordinates of the extremal point in ``direction`` [m]."""
+        return self.query(direction).point

@@ -1,0 +1,245 @@
+"""Stances: a robot's mass, gravity and its set of point contacts.
+
+A stance holds everything the static equilibrium of appendix A depends on,
+plus the two safeguards of section II-B that keep the projected regions
+bounded for bilateral stances (opposite normals): a CoM bounding ball and
+a per-component limit on the contact forces.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from ._validation import as_positive, as_vector, frozen
+from .contacts import Contact
+from .exceptions import InvalidInputError
+
+#: Gravity vectors shorter than this are rejected [m/s^2].
+ZERO_GRAVITY_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class ComBall:
+    """CoM bounding ball :math:`\\|c - c_0\\| \\le R`.
+
+    Attributes:
+        center: Ball centre :math:`c_0` in the world frame [m].
+        radius: Ball radius :math:`R > 0` [m].
+    """
+
+    center: np.ndarray
+    radius: float
+
+    def __init__(
+        self,
+        center: npt.ArrayLike,
+        radius: float,
+        *,
+        field_prefix: str = "com_ball",
+    ) -> None:
+        """Validate and store the ball.
+
+        Raises:
+            InvalidInputError: Non-finite centre or radius <= 0.
+        """
+        object.__setattr__(
+            self, "center", as_vector(f"{field_prefix}.center", center, 3)
+        )
+        object.__setattr__(
+            self, "radius", as_positive(f"{field_prefix}.radius", radius)
+        )
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, ComBall):
+            return NotImplemented
+        return (
+            np.array_equal(self.center, other.center)
+            and self.radius == other.radius
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.center.tobytes(), self.radius))
+
+
+@dataclass(frozen=True)
+class Stance:
+    """A set of contacts with the robot's mass and the gravity vector.
+
+    Static equilibrium at CoM :math:`c` (appendix A) reads
+
+    .. math::
+
+        A_1 f + A_2(g) c = T(g), \\qquad
+        \\|B_i f_i\\| \\le u_i^T f_i,
+
+    where :math:`f` stacks the contact forces [N] applied by the
+    environment on the robot.
+
+    Attributes:
+        mass: Robot mass :math:`m > 0` [kg].
+        gravity: Gravity vector :math:`g` in the world frame [m/s^2],
+            e.g. ``(0, 0, -9.81)``; must be non-zero.
+        contacts: The point contacts (at least one).
+        com_ball: Optional CoM bounding ball (section II-B safeguard).
+        force_limit: Optional bound [N] on every component of every
+            contact force, :math:`|f_{ij}| \\le F_{max}` (section II-B
+            safeguard).
+    """
+
+    mass: float
+    gravity: np.ndarray
+    contacts: tuple[Contact, ...]
+    com_ball: ComBall | None = None
+    force_limit: float | None = None
+
+    def __init__(
+        self,
+        mass: float,
+        gravity: npt.ArrayLike,
+        contacts: Iterable[Contact],
+        com_ball: ComBall | None = None,
+        force_limit: float | None = None,
+    ) -> None:
+        """Validate and store the stance.
+
+        Raises:
+            InvalidInputError: Mass <= 0, zero or non-finite gravity, no
+                contacts, a non-:class:`Contact` entry, or a force limit
+                <= 0.
+        """
+        mass_ = as_positive("mass", mass)
+        gravity_ = as_vector("gravity", gravity, 3)
+        if np.linalg.norm(gravity_) < ZERO_GRAVITY_TOL:
+            raise InvalidInputError("gravity", gravity_, "zero gravity")
+        contacts_ = tuple(contacts)
+        if not contacts_:
+            raise InvalidInputError(
+                "contacts", [], "at least one contact is needed"
+            )
+        for index, contact in enumerate(contacts_):
+            if not isinstance(contact, Contact):
+                raise InvalidInputError(
+                    f"contacts[{index}]", contact, "expected a Contact"
+                )
+        if com_ball is not None and not isinstance(com_ball, ComBall):
+            raise InvalidInputError("com_ball", com_ball, "expected a ComBall")
+        limit = (
+            None
+            if force_limit is None
+            else as_positive("force_limit", force_limit)
+        )
+        object.__setattr__(self, "mass", mass_)
+        object.__setattr__(self, "gravity", gravity_)
+        object.__setattr__(self, "contacts", contacts_)
+        object.__setattr__(self, "com_ball", com_ball)
+        object.__setattr__(self, "force_limit", limit)
+
+    @classmethod
+    def from_arrays(
+        cls,
+        mass: float,
+        gravity: npt.ArrayLike,
+        positions: npt.ArrayLike,
+        normals: npt.ArrayLike,
+        frictions: float | Sequence[float],
+        *,
+        com_ball: tuple[npt.ArrayLike, float] | ComBall | None = None,
+        force_limit: float | None = None,
+    ) -> Stance:
+        """Build a stance from stacked arrays.
+
+        Args:
+            mass: Robot mass [kg].
+            gravity: Gravity vector [m/s^2].
+            positions: Contact points, shape (n, 3) [m].
+            normals: Contact normals, shape (n, 3).
+            frictions: One coefficient for all contacts or one per contact.
+            com_ball: ``(center, radius)`` or a :class:`ComBall`.
+            force_limit: Per-component force bound [N].
+
+        Returns:
+            The validated stance.
+        """
+        positions_ = np.atleast_2d(np.asarray(positions, dtype=float))
+        normals_ = np.atleast_2d(np.asarray(normals, dtype=float))
+        if positions_.shape != normals_.shape:
+            raise InvalidInputError(
+                "normals",
+                normals_.shape,
+                f"must match positions' shape {positions_.shape}",
+            )
+        mus = np.broadcast_to(
+            np.asarray(frictions, dtype=float), (positions_.shape[0],)
+        )
+        contacts = [
+            Contact(p, n, float(mu), field_prefix=f"contacts[{i}]")
+            for i, (p, n, mu) in enumerate(zip(positions_, normals_, mus))
+        ]
+        ball = com_ball
+        if ball is not None and not isinstance(ball, ComBall):
+            ball = ComBall(*ball)
+        return cls(mass, gravity, contacts, ball, force_limit)
+
+    @property
+    def positions(self) -> np.ndarray:
+        """Contact positions stacked in an (n, 3) array [m]."""
+        return frozen(np.array([c.position for c in self.contacts]))
+
+    @property
+    def normals(self) -> np.ndarray:
+        """Unit contact normals stacked in an (n, 3) array."""
+        return frozen(np.array([c.normal for c in self.contacts]))
+
+    @property
+    def frictions(self) -> np.ndarray:
+        """Friction coefficients, shape (n,)."""
+        return frozen(np.array([c.friction for c in self.contacts]))
+
+    @property
+    def weight(self) -> float:
+        """Robot weight :math:`m \\|g\\|` [N]."""
+        return self.mass * float(np.linalg.norm(self.gravity))
+
+    @property
+    def is_bounded_by_safeguards(self) -> bool:
+        """True when a CoM ball or a force limit is set."""
+        return self.com_ball is not None or self.force_limit is not None
+
+    def replace(self, **changes: Any) -> Stance:
+        """Return a copy with some fields replaced (validated again)."""
+        fields = {
+            "mass": self.mass,
+            "gravity": self.gravity,
+            "contacts": self.contacts,
+            "com_ball": self.com_ball,
+            "force_limit": self.force_limit,
+        }
+        fields.update(changes)
+        return Stance(**fields)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Stance):
+            return NotImplemented
+        return (
+            self.mass == other.mass
+            and np.array_equal(self.gravity, other.gravity)
+            and self.contacts == other.contacts
+            and self.com_ball == other.com_ball
+            and self.force_limit == other.force_limit
+        )
+
+    def __hash__(self) -> int:
+        return hash(
+            (
+                self.mass,
+                self.gravity.tobytes(),
+                self.contacts,
+                self.com_ball,
+                self.force_limit,
+            )
+        )
