@@ -51,8 +51,6 @@ def test_stacked_shapes(paper):
 def test_rank(paper):
     assert contact_rank(paper) == 6
     line = paper.replace(
-        contacts=[
-            Contact((x, 0, 0), (0, 0, 1), 0.5) for x in (0.0, 1.0, 2.0)
-        ]
+        contacts=[Contact((x, 0, 0), (0, 0, 1), 0.5) for x in (0.0, 1.0, 2.0)]
     )
     assert contact_rank(line) == 5

@@ -12,7 +12,7 @@ from robust_region.equilibrium import (
 )
 from robust_region.exceptions import (
     EmptyRegionError,
-    InfeasibleError,
+    NoEquilibriumError,
     UnboundedRegionError,
 )
 from robust_region.feasibility import equilibrium_slack, is_in_equilibrium
@@ -39,7 +39,9 @@ def pyramid_polygon(stance, mu_scale, limit):
         for tj in t.T:
             for s in (1, -1):
                 row = np.zeros(2 + 3 * n)
-                row[2 + 3 * i : 5 + 3 * i] = s * tj - mu_scale * c.friction * c.normal
+                row[2 + 3 * i : 5 + 3 * i] = (
+                    s * tj - mu_scale * c.friction * c.normal
+                )
                 rows_ineq.append((row, 0.0))
     for j in range(3 * n):
         for s in (1, -1):
@@ -49,7 +51,9 @@ def pyramid_polygon(stance, mu_scale, limit):
     G = np.array([r for r, _ in rows_ineq])
     h = np.array([v for _, v in rows_ineq])
     # cdd rows [b | -A] for A x <= b; equalities as linearity rows.
-    mat = np.vstack([np.hstack([T[:, None], -eq]), np.hstack([h[:, None], -G])])
+    mat = np.vstack(
+        [np.hstack([T[:, None], -eq]), np.hstack([h[:, None], -G])]
+    )
     m = cdd.matrix_from_array(mat, rep_type=cdd.RepType.INEQUALITY)
     m.lin_set = frozenset(range(6))
     poly = cdd.polyhedron_from_matrix(m, row_order=cdd.RowOrderType.MIN_INDEX)
@@ -125,8 +129,11 @@ def test_bilateral_without_safeguards_raises():
 
 def test_collinear_contacts_raise():
     stance = Stance.from_arrays(
-        10, (0, 0, -9.81), [(0, 0, 0), (1, 0, 0), (2, 0, 0)],
-        [(0, 0, 1)] * 3, 0.5,
+        10,
+        (0, 0, -9.81),
+        [(0, 0, 0), (1, 0, 0), (2, 0, 0)],
+        [(0, 0, 1)] * 3,
+        0.5,
     )
     with pytest.raises(EmptyRegionError, match="rank 5"):
         static_polygon(stance)
@@ -135,10 +142,13 @@ def test_collinear_contacts_raise():
 def test_no_equilibrium_raises():
     # A single ceiling-like contact set pushing down: no static equilibrium.
     stance = Stance.from_arrays(
-        10, (0, 0, -9.81), [(0, 0, 0), (1, 0, 0), (0, 1, 0)],
-        [(0, 0, -1)] * 3, 0.3,
+        10,
+        (0, 0, -9.81),
+        [(0, 0, 0), (1, 0, 0), (0, 1, 0)],
+        [(0, 0, -1)] * 3,
+        0.3,
     )
-    with pytest.raises(InfeasibleError):
+    with pytest.raises(NoEquilibriumError, match="no static equilibrium"):
         static_polygon(stance)
 
 

@@ -79,8 +79,13 @@ def test_ball_validation():
 
 def test_from_arrays_and_equality():
     s = Stance.from_arrays(
-        10, (0, 0, -9.81), [(0, 0, 0), (1, 0, 0)], [(0, 0, 1)] * 2, [0.5, 0.6],
-        com_ball=((0, 0, 1), 2.0), force_limit=100.0,
+        10,
+        (0, 0, -9.81),
+        [(0, 0, 0), (1, 0, 0)],
+        [(0, 0, 1)] * 2,
+        [0.5, 0.6],
+        com_ball=((0, 0, 1), 2.0),
+        force_limit=100.0,
     )
     assert s.frictions.tolist() == [0.5, 0.6]
     assert s.positions.shape == (2, 3)
@@ -89,5 +94,6 @@ def test_from_arrays_and_equality():
     assert hash(s) == hash(s.replace())
     assert s.weight == pytest.approx(98.1)
     with pytest.raises(InvalidInputError, match="contacts\\[1\\].friction"):
-        Stance.from_arrays(1, (0, 0, -1), [(0, 0, 0)] * 2, [(0, 0, 1)] * 2,
-                           [0.5, 0.0])
+        Stance.from_arrays(
+            1, (0, 0, -1), [(0, 0, 0)] * 2, [(0, 0, 1)] * 2, [0.5, 0.0]
+        )

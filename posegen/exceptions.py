@@ -1,0 +1,91 @@
+"""Exceptions of :mod:`posegen`.
+
+Every error raised on purpose by this package derives from
+:class:`PosegenError`, so that callers can catch ours and only ours. Each
+subclass carries the offending values as attributes.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Sequence
+from typing import Any
+
+
+class PosegenError(Exception):
+    """Root of all errors raised by :mod:`posegen`."""
+
+
+class UnsupportedJointError(PosegenError):
+    """A joint of the robot model has a type we cannot express symbolically.
+
+    Attributes:
+        joint_name: Name of the joint in the Pinocchio model.
+        shortname: Pinocchio type of the joint, e.g. ``"JointModelSpherical"``.
+    """
+
+    def __init__(self, joint_name: str, shortname: str) -> None:
+        self.joint_name = joint_name
+        self.shortname = shortname
+        super().__init__(
+            f"Joint '{joint_name}' has unsupported type {shortname}; "
+            "supported types are JointModelFreeFlyer, JointModelR{X,Y,Z}, "
+            "JointModelRevoluteUnaligned, JointModelRUB{X,Y,Z}, "
+            "JointModelRevoluteUnboundedUnaligned, JointModelP{X,Y,Z} and "
+            "JointModelPrismaticUnaligned"
+        )
+
+
+class UnknownFrameError(PosegenError, KeyError):
+    """A frame name or index is not in the robot model.
+
+    Attributes:
+        name: The requested frame name (or index).
+        valid: All valid frame names of the model, in model order.
+        close: The valid names closest to ``name`` (possibly empty).
+    """
+
+    def __init__(self, name: str | int, valid: Sequence[str]) -> None:
+        self.name = name
+        self.valid = list(valid)
+        self.close = (
+            difflib.get_close_matches(str(name), self.valid, n=5, cutoff=0.5)
+            if isinstance(name, str)
+            else []
+        )
+        hint = (
+            f"did you mean {', '.join(repr(c) for c in self.close)}?"
+            if self.close
+            else f"valid frames are {_listing(self.valid)}"
+        )
+        super().__init__(f"Unknown frame {name!r}: {hint}")
+
+    def __str__(self) -> str:
+        # KeyError.__str__ would repr() the message and add quotes.
+        return str(self.args[0])
+
+
+class InvalidInputError(PosegenError, ValueError):
+    """A user-supplied value is malformed (wrong shape, out of range...).
+
+    Attributes:
+        field: Name of the offending argument (e.g. ``"forces"``).
+        value: The offending value.
+        reason: What is wrong with it.
+    """
+
+    def __init__(self, field: str, value: Any, reason: str) -> None:
+        self.field = field
+        self.value = value
+        self.reason = reason
+        text = repr(value)
+        if len(text) > 80:
+            text = text[:77] + "..."
+        super().__init__(f"{field}: {reason} (got {text})")
+
+
+def _listing(names: Sequence[str], limit: int = 20) -> str:
+    """Comma-separated names, truncated after ``limit`` entries."""
+    shown = ", ".join(repr(n) for n in names[:limit])
+    more = len(names) - limit
+    return shown + (f", ... ({more} more)" if more > 0 else "")
