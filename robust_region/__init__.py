@@ -1,1 +1,91 @@
-"""Robust CoM regions."""
+"""Robust CoM regions of multi-contact static equilibrium.
+
+Implements Audren & Kheddar, "3D robust stability polyhedron in
+multi-contact", IEEE T-RO 2018: the static stability polygon (section II),
+the robust polyhedron P by recursive projection, bounds and prism
+intersection (sections III, V), point testing (VII), morphing (VIII-B) and
+robust polygons at a height (VIII-C). Units: m, kg, m/s^2, N; H-reps are
+``A x <= b``.
+
+Typical use::
+
+    from robust_region import Stance, Contact, lozenge, robust_polyhedron
+    stance = Stance(mass, gravity, contacts, com_ball=..., force_limit=...)
+    P = robust_polyhedron(stance, lozenge(1.0, stance.gravity))
+    P.contains(points)  # inner approximation: certified robust CoMs
+"""
+
+from .accelerations import (
+    AccelerationSet,
+    ball,
+    explicit,
+    lozenge,
+    square,
+    static,
+)
+from .contacts import Contact
+from .exceptions import (
+    EmptyRegionError,
+    FormatError,
+    GeometryError,
+    InfeasibleError,
+    InvalidInputError,
+    NoEquilibriumError,
+    RobustRegionError,
+    SolverError,
+    UnboundedRegionError,
+)
+from .feasibility import equilibrium_slack, is_in_equilibrium
+from .io import load_region, load_stance, save_region, save_stance
+from .margin import robustness_margin, signed_distance, static_margin
+from .polygon import Polygon
+from .polyhedron import Polyhedron, symmetric_difference
+from .region import (
+    Region,
+    bounds_polyhedron,
+    robust_polygon,
+    robust_polyhedron,
+    static_polygon,
+)
+from .stance import ComBall, Stance
+from .testing import ClassificationResult, classify_points
+
+__all__ = [
+    "AccelerationSet",
+    "ClassificationResult",
+    "ComBall",
+    "Contact",
+    "EmptyRegionError",
+    "FormatError",
+    "GeometryError",
+    "InfeasibleError",
+    "InvalidInputError",
+    "NoEquilibriumError",
+    "Polygon",
+    "Polyhedron",
+    "Region",
+    "RobustRegionError",
+    "SolverError",
+    "Stance",
+    "UnboundedRegionError",
+    "ball",
+    "bounds_polyhedron",
+    "classify_points",
+    "equilibrium_slack",
+    "explicit",
+    "is_in_equilibrium",
+    "load_region",
+    "load_stance",
+    "lozenge",
+    "robust_polygon",
+    "robust_polyhedron",
+    "robustness_margin",
+    "save_region",
+    "save_stance",
+    "signed_distance",
+    "square",
+    "static",
+    "static_margin",
+    "static_polygon",
+    "symmetric_difference",
+]

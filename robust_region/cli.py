@@ -40,7 +40,10 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
 def _add_g_options(parser: argparse.ArgumentParser, *, bounds: bool) -> None:
     group = parser.add_mutually_exclusive_group(required=True)
     group.add_argument(
-        "--lozenge", type=float, metavar="GM", help="g + (+-GM,0,0), (0,+-GM,0)"
+        "--lozenge",
+        type=float,
+        metavar="GM",
+        help="g + (+-GM,0,0), (0,+-GM,0)",
     )
     group.add_argument(
         "--square", type=float, metavar="GM", help="g + (+-GM, +-GM, 0)"
@@ -174,7 +177,9 @@ def _load_points(path: Path) -> np.ndarray:
     except (OSError, ValueError) as exn:
         raise FormatError(str(path), f"cannot read .npy: {exn}") from exn
     if points.ndim != 2 or points.shape[1] != 3:
-        raise FormatError(str(path), f"expected shape (N, 3), got {points.shape}")
+        raise FormatError(
+            str(path), f"expected shape (N, 3), got {points.shape}"
+        )
     if not np.issubdtype(points.dtype, np.number):
         raise FormatError(str(path), f"expected numbers, got {points.dtype}")
     points = points.astype(float)

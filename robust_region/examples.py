@@ -82,3 +82,92 @@ def sphere_stance(
         ComBall((0.0, 0.0, 0.0), 0.5),
         force_limit=mass * float(np.linalg.norm(g)),
     )
+
+
+def _rotation_about_y(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def stairs_stance(
+    mass: float = 60.0, gravity: npt.ArrayLike = PAPER_GRAVITY
+) -> Stance:
+    """One foot on the ground, the other on a 0.15 m step (4 corners each)."""
+    contacts = []
+    for name, (x0, y0, z0) in (
+        ("low", (0.0, 0.1, 0.0)),
+        ("high", (0.3, -0.1, 0.15)),
+    ):
+        for dx in (-0.1, 0.1):
+            for dy in (-0.05, 0.05):
+                contacts.append(
+                    Contact((x0 + dx, y0 + dy, z0), (0, 0, 1), 0.6, name)
+                )
+    g = np.asarray(gravity, dtype=float)
+    return Stance(mass, g, contacts, ComBall((0.15, 0.0, 0.9), 0.6))
+
+
+def wall_stance(
+    mass: float = 60.0, gravity: npt.ArrayLike = PAPER_GRAVITY
+) -> Stance:
+    """Two feet on the ground and a hand pushing on a wall at x = 0.5 m."""
+    contacts = [
+        Contact((x, y, 0.0), (0, 0, 1), 0.5, "feet")
+        for x in (-0.1, 0.1)
+        for y in (-0.15, -0.05, 0.05, 0.15)
+    ]
+    contacts.append(Contact((0.5, -0.2, 1.2), (-1.0, 0.0, 0.0), 0.6, "hand"))
+    g = np.asarray(gravity, dtype=float)
+    return Stance(
+        mass,
+        g,
+        contacts,
+        ComBall((0.1, 0.0, 0.9), 0.6),
+        force_limit=mass * float(np.linalg.norm(g)),
+    )
+
+
+def grasp_stance(
+    mass: float = 40.0, gravity: npt.ArrayLike = PAPER_GRAVITY
+) -> Stance:
+    """Bilateral grasp: two hands squeezing a vertical bar, one foot down.
+
+    The opposite hand normals make the region unbounded without the force
+    limit (section II-B), which is set to the weight.
+    """
+    g = np.asarray(gravity, dtype=float)
+    contacts = [
+        Contact((0.4, 0.05, 1.0), (0, -1, 0), 0.8, "left_hand"),
+        Contact((0.4, -0.05, 1.0), (0, 1, 0), 0.8, "right_hand"),
+        Contact((0.4, 0.05, 1.2), (0, -1, 0), 0.8, "left_hand_top"),
+        Contact((0.4, -0.05, 1.2), (0, 1, 0), 0.8, "right_hand_top"),
+    ]
+    contacts += [
+        Contact((x, y, 0.0), (0, 0, 1), 0.6, "foot")
+        for x in (-0.05, 0.15)
+        for y in (-0.04, 0.04)
+    ]
+    return Stance(
+        mass,
+        g,
+        contacts,
+        ComBall((0.2, 0.0, 0.8), 0.7),
+        force_limit=mass * float(np.linalg.norm(g)),
+    )
+
+
+def quadruped_stance(
+    slope: float = 0.25,
+    mass: float = 30.0,
+    gravity: npt.ArrayLike = PAPER_GRAVITY,
+) -> Stance:
+    """Four point feet on a slope of ``slope`` rad about the y axis."""
+    R = _rotation_about_y(slope)
+    normal = R @ np.array([0.0, 0.0, 1.0])
+    contacts = [
+        Contact(R @ np.array([x, y, 0.0]), normal, 0.7, "foot")
+        for x in (-0.35, 0.35)
+        for y in (-0.2, 0.2)
+    ]
+    g = np.asarray(gravity, dtype=float)
+    return Stance(mass, g, contacts, ComBall((0.0, 0.0, 0.4), 0.5))

@@ -120,3 +120,22 @@ def _short(value: Any, limit: int = 80) -> str:
     if isinstance(value, np.ndarray):
         text = np.array2string(value, precision=6, threshold=12)
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+class NoEquilibriumError(EmptyRegionError):
+    """No CoM position admits (robust) equilibrium for this stance and G.
+
+    Attributes:
+        accelerations: The accelerations :math:`g_k` [m/s^2] (K, 3).
+    """
+
+    def __init__(self, accelerations: np.ndarray, detail: str = "") -> None:
+        self.accelerations = np.atleast_2d(np.asarray(accelerations))
+        what = (
+            "static equilibrium"
+            if len(self.accelerations) == 1
+            else f"robust equilibrium for this G "
+            f"({len(self.accelerations)} accelerations)"
+        )
+        extra = f": {detail}" if detail else ""
+        super().__init__(f"the stance has no {what}{extra}")

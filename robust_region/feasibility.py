@@ -24,6 +24,9 @@ from .stance import Stance
 #: about -1e-9.
 SLACK_TOL = 1e-7
 
+#: Default tolerance on the CoM ball [m].
+BALL_TOL = 1e-7
+
 
 def _accelerations(accelerations: Any) -> np.ndarray | None:
     if accelerations is None:
@@ -77,6 +80,7 @@ def is_in_equilibrium(
     accelerations: Any = None,
     *,
     tol: float = SLACK_TOL,
+    ball_tol: float = BALL_TOL,
     **solver_options: Any,
 ) -> bool:
     """Whether ``com`` is in (robust) static equilibrium.
@@ -89,12 +93,14 @@ def is_in_equilibrium(
         com: CoM position [m].
         accelerations: Vectors :math:`g_k` [m/s^2] (default: gravity).
         tol: Accept slacks :math:`t^* \\ge -tol` [-].
+        ball_tol: Accept CoMs this far outside the CoM ball [m] (the
+            accuracy of interior-point solutions on the ball's boundary).
         **solver_options: Clarabel settings.
     """
     c = as_vector("com", com, 3)
     ball = stance.com_ball
-    if ball is not None and np.linalg.norm(c - ball.center) > ball.radius * (
-        1 + 1e-9
+    if ball is not None and (
+        np.linalg.norm(c - ball.center) > ball.radius + ball_tol
     ):
         return False
     slack = equilibrium_slack(stance, c, accelerations, **solver_options)

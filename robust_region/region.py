@@ -3,6 +3,11 @@
 * :func:`static_polygon`: the 2D static stability polygon (section II-A);
 * :func:`robust_polygon`: the robust 2D polygon at a fixed CoM height
   (eq. 35-36, section VIII-C);
+* :func:`robust_polyhedron`: the 3D robust polyhedron P for a polytope G,
+  by recursive projection (Algorithm 1 over the stacked SOCP 19) or by
+  intersecting oblique prisms (section V-B);
+* :func:`bounds_polyhedron`: the conservative bounds formulation (eq. 8,
+  solved as the SOCP 18) for a ball G of radius r.
 
 Each returns a :class:`Region` holding an inner approximation (every point
 of it is certified to be in equilibrium, up to the solver's tolerance) and
@@ -19,9 +24,16 @@ from typing import Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
+from .accelerations import AccelerationSet, explicit
 from .equilibrium import contact_rank
-from .exceptions import EmptyRegionError, InvalidInputError
+from .exceptions import (
+    EmptyRegionError,
+    InfeasibleError,
+    InvalidInputError,
+    NoEquilibriumError,
+)
 from .projection2d import RecursiveProjection2D
+from .projection3d import RecursiveProjection3D
 from .socp import build_support_problem
 from .solver import SupportOracle
 from .stance import Stance
@@ -34,14 +46,16 @@ class ConvexSet(Protocol):
     b: np.ndarray
     vertices: np.ndarray
 
-    @property
-    def measure(self) -> float:
-        """Area [m^2] or volume [m^3]."""
-        ...  # pragma: no cover
-
     def contains(self, points: npt.ArrayLike, tol: float = 0.0) -> np.ndarray:
         """Vectorized membership."""
         ...  # pragma: no cover
+
+
+def _measure(convex: Any) -> float:
+    """Area of a polygon or volume of a polyhedron."""
+    if hasattr(convex, "area"):
+        return float(convex.area)
+    return float(convex.volume)
 
 
 @dataclass(frozen=True)
@@ -79,12 +93,12 @@ class Region:
     @property
     def measure_inner(self) -> float:
         """Area [m^2] or volume [m^3] of the inner approximation."""
-        return float(self.inner.measure)
+        return _measure(self.inner)
 
     @property
     def measure_outer(self) -> float:
         """Area [m^2] or volume [m^3] of the outer approximation."""
-        return float(self.outer.measure)
+        return _measure(self.outer)
 
     @property
     def relative_gap(self) -> float:
@@ -128,6 +142,24 @@ class Region:
         )
 
 
+def as_acceleration_set(accelerations: Any) -> AccelerationSet:
+    """Accept an :class:`AccelerationSet` or an array of vectors (K, 3)."""
+    if isinstance(accelerations, AccelerationSet):
+        return accelerations
+    return explicit(accelerations)
+
+
+def _check_tolerances(tol: float, abs_tol: float, max_iter: int) -> None:
+    if not np.isfinite(tol) or tol < 0:
+        raise InvalidInputError("tol", tol, "must be finite and >= 0")
+    if not np.isfinite(abs_tol) or abs_tol < 0:
+        raise InvalidInputError("abs_tol", abs_tol, "must be finite and >= 0")
+    if isinstance(max_iter, bool) or int(max_iter) != max_iter or max_iter < 0:
+        raise InvalidInputError(
+            "max_iter", max_iter, "must be an integer >= 0"
+        )
+
+
 def _default_height(stance: Stance) -> float:
     return 0.0 if stance.com_ball is None else float(stance.com_ball.center[2])
 
@@ -151,16 +183,18 @@ def _polygon_region(
     max_iter: int,
     solver_options: Mapping[str, Any],
 ) -> Region:
-    if tol < 0 or not np.isfinite(tol):
-        raise InvalidInputError("tol", tol, "must be finite and >= 0")
-    if max_iter < 0:
-        raise InvalidInputError("max_iter", max_iter, "must be >= 0")
+    _check_tolerances(tol, 0.0, max_iter)
     start = time.perf_counter()
     _check_stance_rank(stance)
     h = _default_height(stance) if height is None else float(height)
     problem = build_support_problem(stance, accelerations, height=h)
     oracle = SupportOracle(problem, **solver_options)
-    engine = RecursiveProjection2D(oracle)
+    try:
+        engine = RecursiveProjection2D(oracle)
+    except InfeasibleError as exn:
+        raise NoEquilibriumError(
+            problem.accelerations, f"at CoM height {h:g} m"
+        ) from exn
     engine.run(tol=tol, max_iter=max_iter)
     inner, outer = engine.inner(), engine.outer()
     elapsed = time.perf_counter() - start
@@ -212,7 +246,7 @@ def static_polygon(
 
     Raises:
         EmptyRegionError: Collinear contacts or a flat region.
-        InfeasibleError: The stance admits no static equilibrium.
+        NoEquilibriumError: The stance admits no static equilibrium.
         UnboundedRegionError: The region is unbounded (bilateral contacts
             without a CoM ball or force limit).
         SolverError: Other solver failures.
@@ -262,4 +296,179 @@ def robust_polygon(
         tol=tol,
         max_iter=max_iter,
         solver_options=solver_options,
+    )
+
+
+def _recursive_region(
+    problem: Any,
+    *,
+    method: str,
+    tol: float,
+    abs_tol: float,
+    max_iter: int,
+    solver_options: Mapping[str, Any],
+    start: float,
+    radius: float | None = None,
+) -> Region:
+    oracle = SupportOracle(problem, **solver_options)
+    try:
+        engine = RecursiveProjection3D(oracle)
+    except InfeasibleError as exn:
+        raise NoEquilibriumError(problem.accelerations) from exn
+    engine.run(tol=tol, abs_tol=abs_tol, max_iter=max_iter)
+    elapsed = time.perf_counter() - start
+    timings = {key: float(value) for key, value in engine.timings.items()}
+    timings["socp"] = oracle.time
+    timings["geometry"] = elapsed - oracle.time
+    return Region(
+        dimension=3,
+        method=method,
+        inner=engine.inner,
+        outer=engine.outer,
+        iterations=engine.iterations,
+        solver_calls=oracle.calls,
+        time_s=elapsed,
+        timings=timings,
+        accelerations=problem.accelerations,
+        radius=radius,
+    )
+
+
+def robust_polyhedron(
+    stance: Stance,
+    accelerations: Any,
+    *,
+    method: str = "recursive",
+    tol: float = 1e-2,
+    abs_tol: float = 0.0,
+    max_iter: int = 500,
+    **solver_options: Any,
+) -> Region:
+    r"""Robust static stability polyhedron P for a polytope G (section V).
+
+    P is the set of CoM positions :math:`c` such that for every vertex
+    :math:`g_k` of G, forces :math:`f_k` satisfy eq. (2)-(3) (and the
+    stance's safeguards); by convexity it is then robust to every
+    acceleration of the polytope (Proposition 1).
+
+    Args:
+        stance: Contacts, mass and safeguards.
+        accelerations: G as an
+            :class:`~robust_region.accelerations.AccelerationSet` or an
+            array of absolute vectors :math:`g_k` (K, 3) [m/s^2].
+        method: ``"recursive"`` (Algorithm 1 on the stacked SOCP 19) or
+            ``"prisms"`` (intersection of oblique prisms, section V-B).
+        tol: Recursive: stop at :math:`(V_{out} - V_{in})/V_{in} \le tol`.
+            Prisms: relative area gap of each base polygon [-].
+        abs_tol: Recursive: stop at :math:`V_{out} - V_{in} \le`
+            ``abs_tol`` [m^3].
+        max_iter: Maximum iterations (per base polygon for prisms).
+        **solver_options: Clarabel settings.
+
+    Returns:
+        The 3D region.
+
+    Raises:
+        NoEquilibriumError: No CoM is robust for this G.
+        EmptyRegionError: P is flat (e.g. collinear contacts).
+        UnboundedRegionError: P is unbounded (missing safeguard).
+        InvalidInputError: Bad arguments (a horizontal :math:`g_k` for
+            the prism method).
+        SolverError, GeometryError: Numerical failures.
+    """
+    G = as_acceleration_set(accelerations)
+    _check_tolerances(tol, abs_tol, max_iter)
+    start = time.perf_counter()
+    _check_stance_rank(stance)
+    if method == "recursive":
+        problem = build_support_problem(stance, G.accelerations)
+        return _recursive_region(
+            problem,
+            method="recursive",
+            tol=tol,
+            abs_tol=abs_tol,
+            max_iter=max_iter,
+            solver_options=solver_options,
+            start=start,
+        )
+    if method != "prisms":
+        raise InvalidInputError(
+            "method", method, "expected 'recursive' or 'prisms'"
+        )
+    from .prisms import prism_intersection
+
+    try:
+        result = prism_intersection(
+            stance,
+            G,
+            tol=tol,
+            max_iter=max_iter,
+            solver_options=solver_options,
+        )
+    except InfeasibleError as exn:
+        raise NoEquilibriumError(G.accelerations) from exn
+    except EmptyRegionError as exn:
+        if isinstance(exn, NoEquilibriumError):
+            raise
+        raise NoEquilibriumError(G.accelerations, str(exn)) from exn
+    elapsed = time.perf_counter() - start
+    timings = dict(result["timings"])
+    timings["geometry"] = elapsed - timings["socp"]
+    return Region(
+        dimension=3,
+        method="prisms",
+        inner=result["inner"],
+        outer=result["outer"],
+        iterations=result["iterations"],
+        solver_calls=result["solver_calls"],
+        time_s=elapsed,
+        timings=timings,
+        accelerations=G.accelerations,
+    )
+
+
+def bounds_polyhedron(
+    stance: Stance,
+    radius: float,
+    *,
+    tol: float = 1e-2,
+    abs_tol: float = 0.0,
+    max_iter: int = 500,
+    **solver_options: Any,
+) -> Region:
+    r"""Conservative robust polyhedron for a ball G (eq. 8 as the SOCP 18).
+
+    Robust to every acceleration :math:`g + \delta` with
+    :math:`\|\delta\| \le r` around the stance's gravity :math:`g`
+    (Corollary 1), hence contained in the discretized polyhedron of any
+    polytope inscribed in that ball. It is far from tight (section VI): use
+    it when one small SOCP per direction matters more than volume.
+
+    Args:
+        stance: Contacts, mass, gravity (the ball's centre) and safeguards.
+        radius: Ball radius :math:`r > 0` [m/s^2].
+        tol: Relative volume gap [-].
+        abs_tol: Absolute volume gap [m^3].
+        max_iter: Maximum iterations.
+        **solver_options: Clarabel settings.
+
+    Returns:
+        The 3D region with ``method == "bounds"``.
+    """
+    from ._validation import as_positive
+
+    r = as_positive("radius", radius)
+    _check_tolerances(tol, abs_tol, max_iter)
+    start = time.perf_counter()
+    _check_stance_rank(stance)
+    problem = build_support_problem(stance, bounds_radius=r)
+    return _recursive_region(
+        problem,
+        method="bounds",
+        tol=tol,
+        abs_tol=abs_tol,
+        max_iter=max_iter,
+        solver_options=solver_options,
+        start=start,
+        radius=r,
     )

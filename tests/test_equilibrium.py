@@ -1,7 +1,6 @@
 import numpy as np
 
 from robust_region.contacts import Contact
-
 from robust_region.equilibrium import (
     contact_matrix,
     contact_rank,

@@ -1,0 +1,948 @@
+"""Recursive projection in 3D (Algorithm 1 of Audren & Kheddar, 2018).
+
+The region :math:`P \\subset \\mathbb{R}^3` is known only through a support
+oracle: for a unit direction :math:`d`, it returns a point
+
+.. math::
+
+    c^* \\in \\arg\\max_{c \\in P} d^T c .
+
+Each query adds :math:`c^*` to the inner approximation
+:math:`P_\\text{inner} = \\operatorname{conv}\\{c^*_k\\}` and the half-space
+:math:`\\{c \\mid d^T c \\le d^T c^*\\}` to the outer approximation
+:math:`P_\\text{outer}`, so that
+:math:`P_\\text{inner} \\subseteq P \\subseteq P_\\text{outer}` at every
+step. The next direction is the outward normal :math:`n` of the inner
+facet with the largest uncertainty volume, eq. (20):
+
+.. math::
+
+    \\nu(F) = \\{c \\in P_\\text{outer} \\mid n^T c \\ge o\\}
+            = \\operatorname{CUT}(P_\\text{outer}, F),
+
+where :math:`o` is the offset of the facet plane :math:`n^T c = o`.
+
+The class is generic over the oracle (any callable), so it is tested with
+analytic support functions; the robust-equilibrium SOCP is one oracle. The
+code works in 2D as well (stability polygons): pass 2D directions.
+
+Implementation notes:
+
+* The outer approximation is kept as vertices plus a vertex/plane
+  incidence matrix, and clipped incrementally by each new plane: the new
+  vertices are the old ones inside the plane plus the intersections of the
+  plane with the edges that cross it (two vertices form an edge iff they
+  share ``d - 1`` planes). This is exact combinatorics, much cheaper than a
+  new vertex enumeration.
+* The outer approximation is triangulated (a fan from its vertex centroid
+  over fan-triangulated facet polygons, from the incidence, no qhull);
+  :math:`V(\\nu(F))` for all facets to update is then one vectorised
+  pass cutting every simplex analytically by the facet plane
+  (:func:`_cap_volumes`).
+* Caching, Algorithm 1 lines 11-19: :math:`\\nu` is recomputed only for new
+  inner facets and for cached :math:`\\nu` that the new plane cuts. With
+  :math:`R = P_\\text{outer}^\\text{old} \\cap \\{d^T c \\ge d^T c^*\\}`
+  the part cut off, :math:`\\nu(F)` is cut iff
+  :math:`R \\cap \\{n^T c > o\\} \\neq \\emptyset`, i.e. iff a vertex
+  of ``R`` (known from the clipping) is beyond the facet plane: one matrix
+  product for all facets. Since :math:`\\operatorname{CUT}(\\nu,
+  \\text{plane}) = P_\\text{outer}^\\text{new} \\cap \\{n^T c \\ge o\\}`,
+  the new value is computed from the new outer approximation. Forgetting
+  this invalidation makes the loop repeat a direction forever (the bug of
+  the authors' implementation).
+* Inner facets are matched across iterations by their plane (offset within
+  ``coplanar_tol``, normal within ``normal_tol``); the inner hull is
+  updated with qhull's incremental mode.
+* Consistency is checked at each step (inner points inside the outer
+  approximation, outer volume non-increasing); on failure the outer
+  approximation is rebuilt from all planes (qhull, then cddlib) with a
+  warning, and :class:`~robust_region.exceptions.GeometryError` is raised
+  if it is still inconsistent. An inexact oracle is tolerated: a plane is
+  never placed below a known point of :math:`P`.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial import ConvexHull, QhullError
+
+from .exceptions import EmptyRegionError, GeometryError, InvalidInputError
+from .polyhedron import (
+    Polyhedron,
+    _merge_triangles,
+    _thickness,
+    polyhedron_from_halfspaces,
+)
+
+__all__ = [
+    "ProjectionRecord",
+    "RecursiveProjection3D",
+    "SupportFunction",
+    "UncertaintyVolumes",
+]
+
+logger = logging.getLogger(__name__)
+
+#: Support oracle: unit direction ``d`` (shape ``(3,)``) to a point of
+#: :math:`\arg\max_{c \in P} d^T c` [m]. Exceptions propagate.
+SupportFunction = Callable[[np.ndarray], np.ndarray]
+
+
+class ProjectionRecord(NamedTuple):
+    """State after one iteration (one entry of ``history``).
+
+    Attributes:
+        iterations: Number of steps done so far.
+        support_calls: Number of oracle calls so far (including init).
+        inner_volume: :math:`V(P_\\text{inner})` [m^3].
+        outer_volume: :math:`V(P_\\text{outer})` [m^3].
+    """
+
+    iterations: int
+    support_calls: int
+    inner_volume: float
+    outer_volume: float
+
+
+class UncertaintyVolumes(NamedTuple):
+    """Uncertainty volume of each inner facet, rows aligned.
+
+    Attributes:
+        normals: Outward unit normals :math:`n` of the inner facets,
+            shape ``(f, d)``; same order as ``inner.A``.
+        offsets: Facet offsets :math:`o` [m], shape ``(f,)``.
+        volumes: :math:`V(\\nu(F))` [m^3], shape ``(f,)``.
+    """
+
+    normals: np.ndarray
+    offsets: np.ndarray
+    volumes: np.ndarray
+
+
+class _Outer:
+    """Outer approximation: vertices, planes, incidence, triangulation.
+
+    ``incidence[v, j]`` is 1.0 when vertex ``v`` lies on plane ``j`` (else
+    0.0, stored as floats for BLAS products); it is
+    combinatorial (inherited through the clipping), not re-measured. The
+    triangulation is a fan of simplices from the vertex centroid to a fan
+    triangulation of each facet polygon (vertices sorted by angle), built
+    from the incidence without qhull. ``bases`` holds an orthonormal basis
+    of each plane, shape ``(m, d - 1, d)``, carried along with the planes.
+    """
+
+    def __init__(
+        self,
+        vertices: np.ndarray,
+        normals: np.ndarray,
+        offsets: np.ndarray,
+        incidence: np.ndarray,
+        bases: np.ndarray,
+    ) -> None:
+        self.vertices = vertices  # (k, d) [m]
+        self.normals = normals  # (m, d) irredundant planes
+        self.offsets = offsets  # (m,) [m]
+        self.incidence = incidence  # (k, m) 1.0 if vertex on plane, else 0
+        self.bases = bases  # (m, d - 1, d)
+        center = vertices.mean(axis=0)
+        self.points = np.vstack([vertices, center])
+        boundary = _facet_fans(vertices, incidence, bases)
+        self.simplices = np.hstack(
+            [np.full((boundary.shape[0], 1), vertices.shape[0]), boundary]
+        )
+        self.simplex_volumes = _simplex_volumes(vertices[boundary] - center)
+        self.volume = float(self.simplex_volumes.sum())  # [m^3]
+
+
+def _facet_fans(
+    vertices: np.ndarray, incidence: np.ndarray, bases: np.ndarray
+) -> np.ndarray:
+    """Triangulate the boundary of a polytope from its incidence.
+
+    The vertices of each facet are sorted by angle around the facet centre
+    in the plane basis (by abscissa along the edge in 2D) and fanned from
+    the first one.
+
+    Returns:
+        Boundary simplices as vertex indices, shape ``(T, d)``.
+    """
+    d = vertices.shape[1]
+    vertex, facet = np.nonzero(incidence)  # grouped below by the lexsort
+    count = np.bincount(facet, minlength=incidence.shape[1])
+    centers = (incidence.T @ vertices) / np.maximum(count, 1)[:, None]
+    rel = vertices[vertex] - centers[facet]
+    coords = np.einsum("ij,ikj->ik", rel, bases[facet])  # (N, d - 1)
+    key = coords[:, 0] if d == 2 else np.arctan2(coords[:, 1], coords[:, 0])
+    order = np.lexsort((key, facet))
+    facet, vertex = facet[order], vertex[order]
+    start = np.concatenate([[0], np.cumsum(count)[:-1]])
+    rank = np.arange(facet.size) - start[facet]
+    if d == 2:
+        index = np.flatnonzero(rank < count[facet] - 1)
+        return np.stack([vertex[index], vertex[index + 1]], axis=1)
+    index = np.flatnonzero((rank >= 1) & (rank < count[facet] - 1))
+    return np.stack(
+        [vertex[start[facet[index]]], vertex[index], vertex[index + 1]],
+        axis=1,
+    )
+
+
+def _plane_basis(normals: np.ndarray) -> np.ndarray:
+    """Orthonormal in-plane bases of unit normals, shape ``(m, d - 1, d)``.
+
+    In 2D the basis is the tangent :math:`(-n_y, n_x)`. In 3D it is
+    :math:`u = n \\times e / \\|n \\times e\\|`, with ``e`` the axis
+    least aligned with ``n``, and :math:`w = n \\times u` (written out: the
+    generic ``np.cross`` costs more than the rest of a clip).
+    """
+    if normals.shape[1] == 2:
+        return np.stack([-normals[:, 1], normals[:, 0]], axis=1)[:, None, :]
+    x, y, z = normals[:, 0], normals[:, 1], normals[:, 2]
+    zero = np.zeros_like(x)
+    small = np.argmin(np.abs(normals), axis=1)[:, None]
+    # n x e_x = (0, z, -y); n x e_y = (-z, 0, x); n x e_z = (y, -x, 0).
+    u = np.where(
+        small == 0,
+        np.stack([zero, z, -y], axis=1),
+        np.where(
+            small == 1,
+            np.stack([-z, zero, x], axis=1),
+            np.stack([y, -x, zero], axis=1),
+        ),
+    )
+    u /= np.sqrt((u * u).sum(axis=1))[:, None]
+    ux, uy, uz = u[:, 0], u[:, 1], u[:, 2]
+    w = np.stack([y * uz - z * uy, z * ux - x * uz, x * uy - y * ux], axis=1)
+    return np.stack([u, w], axis=1)
+
+
+def _simplex_volumes(edges: np.ndarray) -> np.ndarray:
+    """Volumes :math:`|\\det E| / d!` of simplices, edges ``(T, d, d)``."""
+    if edges.shape[1] == 2:
+        return 0.5 * np.abs(
+            edges[:, 0, 0] * edges[:, 1, 1] - edges[:, 0, 1] * edges[:, 1, 0]
+        )
+    a, b, c = edges[:, 0], edges[:, 1], edges[:, 2]
+    det = (
+        a[:, 0] * (b[:, 1] * c[:, 2] - b[:, 2] * c[:, 1])
+        - a[:, 1] * (b[:, 0] * c[:, 2] - b[:, 2] * c[:, 0])
+        + a[:, 2] * (b[:, 0] * c[:, 1] - b[:, 1] * c[:, 0])
+    )
+    return np.abs(det) / 6.0
+
+
+def _cut_outer(
+    outer: _Outer, normal: np.ndarray, offset: float, eps: float
+) -> tuple[_Outer, np.ndarray] | None:
+    """Clip :math:`P_\\text{outer}` by :math:`\\{n^T x \\le o\\}`.
+
+    The kept vertices are those not beyond the plane (within ``eps`` of it
+    counts as on it); the new ones are the intersections of the plane with
+    the edges from a vertex inside to a vertex beyond. In 2D and 3D two
+    vertices of a polytope are the ends of an edge iff they share
+    ``d - 1`` supporting planes.
+
+    Returns:
+        ``(clipped, removed)`` where ``removed`` holds the vertices [m] of
+        the cut-off part :math:`P_\\text{outer} \\cap \\{n^T x \\ge o\\}`,
+        or ``None`` if no vertex is more than ``eps`` beyond the plane.
+
+    Raises:
+        GeometryError: If no vertex is inside (the plane would empty it).
+    """
+    d = outer.vertices.shape[1]
+    s = outer.vertices @ normal - offset
+    beyond = s > eps
+    if not np.any(beyond):
+        return None
+    inside = s < -eps
+    on = ~beyond & ~inside
+    if not np.any(inside):
+        raise GeometryError(
+            "the new plane leaves no interior in the outer approximation"
+        )
+    V, inc = outer.vertices, outer.incidence
+    m = inc.shape[1]
+    inner_index = np.flatnonzero(inside)
+    outer_index = np.flatnonzero(beyond)
+    kept_index = np.flatnonzero(~beyond)
+    # Shared-plane counts: exact small integers from a BLAS product.
+    shared = inc[inner_index] @ inc[outer_index].T
+    a, c = np.nonzero(shared > d - 1.5)
+    ia, ib = inner_index[a], outer_index[c]
+    si, sb = s[ia], s[ib]
+    crossing = V[ia] + (si / (si - sb))[:, None] * (V[ib] - V[ia])
+    count = kept_index.size
+    incidence = np.empty((count + a.size, m + 1))
+    incidence[:count, :m] = inc[kept_index]
+    incidence[count:, :m] = inc[ia] * inc[ib]
+    incidence[:count, m] = on[kept_index]
+    incidence[count:, m] = 1.0
+    facet = incidence.sum(axis=0) > d - 0.5  # drop planes on faces < d-1
+    clipped = _Outer(
+        np.vstack([V[kept_index], crossing]),
+        np.vstack([outer.normals, normal])[facet],
+        np.append(outer.offsets, offset)[facet],
+        incidence[:, facet],
+        np.vstack([outer.bases, _plane_basis(normal[None])])[facet],
+    )
+    removed = np.vstack([V[~inside], crossing])
+    return clipped, removed
+
+
+def _cap_volumes(
+    outer: _Outer, normals: np.ndarray, offsets: np.ndarray, eps: float
+) -> np.ndarray:
+    """Volumes [m^3] of the uncertainty volumes of several planes at once.
+
+    For each plane ``j``, :math:`\\nu_j = P_\\text{outer} \\cap
+    \\{n_j^T x \\ge o_j\\}`.
+
+    Each fan simplex of the outer triangulation is cut analytically. With
+    :math:`s_i = n^T v_i - o` at its vertices sorted decreasingly, ``k``
+    of them beyond (:math:`s_i > \\text{eps}`, the others clamped to
+    :math:`\\le 0`) and :math:`t_{ij} = s_i / (s_i - s_j) \\in [0, 1]` the
+    position of the crossing on edge ``ij``, the fraction of the simplex
+    beyond the plane is, in 3D,
+
+    .. math::
+
+        k = 1: t_{01} t_{02} t_{03}, \\qquad
+        k = 3: 1 - t_{30} t_{31} t_{32}, \\\\
+        k = 2: t_{02} t_{03} (1 - t_{13}) + t_{02} t_{13} (1 - t_{12})
+               + t_{12} t_{13}
+
+    (the ``k = 2`` part is a prism cut into three tetrahedra), and in 2D
+    :math:`t_{01} t_{02}` for ``k = 1`` and :math:`1 - t_{20} t_{21}` for
+    ``k = 2``. Every denominator is at least ``eps``: no cancellation.
+
+    Args:
+        outer: Outer approximation with its triangulation.
+        normals: Plane normals, shape ``(q, d)``.
+        offsets: Plane offsets [m], shape ``(q,)``.
+        eps: Distance [m] under which a vertex is on the plane.
+
+    Returns:
+        Volumes, shape ``(q,)``; exactly 0 when no vertex is beyond.
+    """
+    q = offsets.shape[0]
+    if q == 0:
+        return np.zeros(0)
+    d = normals.shape[1]
+    heights = outer.points @ normals.T - offsets  # (k + 1, q)
+    H = heights[outer.simplices]  # (T, d + 1, q)
+    count = (H > eps).sum(axis=1)  # (T, q) vertices beyond
+    volumes = outer.simplex_volumes @ (count == d + 1)
+    simplex, plane = np.nonzero((count > 0) & (count <= d))
+    if simplex.size == 0:
+        return volumes
+    S = -np.sort(-H[simplex, :, plane], axis=1)  # (K, d + 1) decreasing
+    k = count[simplex, plane]
+    S = np.where(S > eps, S, np.minimum(S, 0.0))
+    fraction = np.zeros(k.size)
+
+    def t(i: int, j: int, mask: np.ndarray) -> np.ndarray:
+        si = S[mask, i]
+        return si / (si - S[mask, j])
+
+    one = k == 1
+    product = t(0, 1, one)
+    for j in range(2, d + 1):
+        product = product * t(0, j, one)
+    fraction[one] = product
+    last = k == d
+    product = t(d, 0, last)
+    for j in range(1, d):
+        product = product * t(d, j, last)
+    fraction[last] = 1.0 - product
+    if d == 3:
+        two = k == 2
+        t02, t03 = t(0, 2, two), t(0, 3, two)
+        t12, t13 = t(1, 2, two), t(1, 3, two)
+        fraction[two] = (
+            t02 * t03 * (1.0 - t13) + t02 * t13 * (1.0 - t12) + t12 * t13
+        )
+    np.add.at(volumes, plane, outer.simplex_volumes[simplex] * fraction)
+    return volumes
+
+
+class RecursiveProjection3D:
+    """Inner and outer polyhedral approximations of a convex region.
+
+    The same object is refined by :meth:`run` (Algorithm 1) and by explicit
+    :meth:`step` calls toward given directions (the point tester of section
+    VII-B).
+
+    Args:
+        support: Support oracle (:data:`SupportFunction`). Its exceptions
+            propagate unchanged.
+        init_directions: Initial query directions, shape ``(k, d)``; their
+            half-spaces must bound the region. Default: the ``2 d`` axis
+            directions :math:`\\pm e_i` (the outer approximation is then a
+            box).
+        dimension: Space dimension when ``init_directions`` is not given.
+        coplanar_tol: Distance [m] below which a point is on a plane:
+            merges near-coplanar inner triangles, and a vertex within it of
+            a cutting plane is on the plane.
+        normal_tol: Largest component-wise difference of two unit normals
+            (dimensionless) for two inner facets to be the same facet across
+            iterations (their offsets must also agree within
+            ``coplanar_tol``).
+        flat_tol: Width [m] under which the support points are flat.
+        support_tol: Inconsistency [m] of the oracle above which a warning
+            is logged (a returned point beyond an earlier plane, or below a
+            known point).
+        volume_rtol: Relative growth of the outer volume (dimensionless)
+            tolerated before it is treated as a numerical failure.
+
+    Raises:
+        InvalidInputError: If ``init_directions`` is malformed.
+        EmptyRegionError: If the region is flat (the support points have no
+            interior even after querying the normals of their plane).
+        GeometryError: If the initial planes do not bound the region.
+    """
+
+    def __init__(
+        self,
+        support: SupportFunction,
+        *,
+        init_directions: npt.ArrayLike | None = None,
+        dimension: int = 3,
+        coplanar_tol: float = 1e-9,
+        normal_tol: float = 1e-9,
+        flat_tol: float = 1e-6,
+        support_tol: float = 1e-6,
+        volume_rtol: float = 1e-9,
+    ) -> None:
+        start = time.perf_counter()
+        if init_directions is None:
+            if dimension not in (2, 3):
+                raise InvalidInputError(
+                    "dimension", dimension, "must be 2 or 3"
+                )
+            eye = np.eye(dimension)
+            directions = np.vstack([eye, -eye])
+        else:
+            directions = np.asarray(init_directions, dtype=float)
+            if (
+                directions.ndim != 2
+                or directions.shape[1] not in (2, 3)
+                or directions.shape[0] < directions.shape[1] + 1
+            ):
+                raise InvalidInputError(
+                    "init_directions",
+                    directions,
+                    "expected shape (k, d), d in (2, 3), k >= d + 1",
+                )
+        self._support = support
+        self._d = int(directions.shape[1])
+        self.coplanar_tol = coplanar_tol
+        self.normal_tol = normal_tol
+        self.flat_tol = flat_tol
+        self.support_tol = support_tol
+        self.volume_rtol = volume_rtol
+        self.timings: dict[str, float] = {
+            "init": 0.0,
+            "support": 0.0,
+            "volume": 0.0,
+            "invalidate": 0.0,
+            "hull": 0.0,
+        }
+        self.history: list[ProjectionRecord] = []
+        self.iterations = 0
+        self.support_calls = 0
+        # Rows [point (d) | direction (d) | offset], grown by doubling.
+        self._store = np.zeros((64, 2 * self._d + 1))
+        self._count = 0
+        for direction in directions:
+            self._query(self._unit(direction, "init_directions"))
+        self._ensure_full_dimension()
+        self._inner_hull: ConvexHull | None = None
+        self._inner_cache: Polyhedron | None = None
+        self._outer_cache: Polyhedron | None = None
+        self._nu_volumes = np.zeros(0)
+        self._center = np.zeros(self._d)
+        self._update_inner_hull()
+        self._outer = self._rebuild_outer()
+        self._recompute_all_caps()
+        self.timings["init"] = time.perf_counter() - start
+
+    # -- public state -------------------------------------------------------
+
+    @property
+    def dimension(self) -> int:
+        """Dimension of the space (3, or 2 for polygons)."""
+        return self._d
+
+    @property
+    def points(self) -> np.ndarray:
+        """All support points found so far [m], shape ``(n, d)``."""
+        return self._pts.copy()
+
+    @property
+    def directions(self) -> np.ndarray:
+        """All query directions (unit), shape ``(n, d)``, same order."""
+        return self._dirs.copy()
+
+    @property
+    def offsets(self) -> np.ndarray:
+        """Support values :math:`d^T c^*` [m], shape ``(n,)``, same order."""
+        return self._offs.copy()
+
+    @property
+    def inner(self) -> Polyhedron:
+        """Inner approximation :math:`\\operatorname{conv}\\{c^*\\}`.
+
+        Its facets (rows of ``A``) are in the order of
+        :meth:`uncertainty_volumes`.
+        """
+        if self._inner_cache is None:
+            self._inner_cache = Polyhedron(
+                self._facet_normals,
+                self._facet_offsets,
+                self._inner_vertices,
+                _volume=self._inner_volume,
+            )
+        return self._inner_cache
+
+    @property
+    def outer(self) -> Polyhedron:
+        """Outer approximation :math:`\\bigcap_k\\{d_k^T c \\le o_k\\}`."""
+        if self._outer_cache is None:
+            self._outer_cache = Polyhedron(
+                self._outer.normals,
+                self._outer.offsets,
+                self._outer.vertices,
+                _volume=self._outer.volume,
+            )
+        return self._outer_cache
+
+    @property
+    def inner_volume(self) -> float:
+        """:math:`V(P_\\text{inner})` [m^3]."""
+        return self._inner_volume
+
+    @property
+    def outer_volume(self) -> float:
+        """:math:`V(P_\\text{outer})` [m^3]."""
+        return self._outer.volume
+
+    @property
+    def gap(self) -> float:
+        """:math:`V(P_\\text{outer}) - V(P_\\text{inner})` [m^3]."""
+        return self._outer.volume - self._inner_volume
+
+    @property
+    def relative_gap(self) -> float:
+        """Gap relative to the inner volume (dimensionless)."""
+        return self.gap / self._inner_volume
+
+    @property
+    def converged(self) -> bool:
+        """True when no inner facet has a positive uncertainty volume."""
+        return not np.any(self._nu_volumes > 0.0)
+
+    def uncertainty_volumes(self) -> UncertaintyVolumes:
+        """Cached :math:`V(\\nu(F))` of each inner facet (read-only copy)."""
+        return UncertaintyVolumes(
+            self._facet_normals.copy(),
+            self._facet_offsets.copy(),
+            self._nu_volumes.copy(),
+        )
+
+    def recompute_uncertainty_volumes(self) -> UncertaintyVolumes:
+        """:math:`V(\\nu(F))` recomputed from scratch, cache untouched.
+
+        Independent of the incremental machinery: each :math:`\\nu(F)` is
+        enumerated from the H-rep of :math:`P_\\text{outer}` plus
+        :math:`-n^T c \\le -o` with :func:`polyhedron_from_halfspaces`
+        (Chebyshev centre, qhull, cddlib fallback); a set without interior
+        has volume 0. Meant for testing.
+        """
+        volumes = np.zeros(self._facet_offsets.shape[0])
+        for i, (n, o) in enumerate(
+            zip(self._facet_normals, self._facet_offsets, strict=True)
+        ):
+            try:
+                cap = polyhedron_from_halfspaces(
+                    np.vstack([self._outer.normals, -n]),
+                    np.append(self._outer.offsets, -o),
+                    interior_tol=self.coplanar_tol,
+                )
+            except EmptyRegionError:
+                continue
+            volumes[i] = cap.volume
+        return UncertaintyVolumes(
+            self._facet_normals.copy(), self._facet_offsets.copy(), volumes
+        )
+
+    # -- iteration ------------------------------------------------------------
+
+    def step(self, direction: npt.ArrayLike | None = None) -> None:
+        """One iteration of Algorithm 1.
+
+        Args:
+            direction: Query direction (normalised here). ``None`` selects
+                the normal of the inner facet with the largest uncertainty
+                volume; if every uncertainty volume is zero (the
+                approximations coincide), nothing is done.
+
+        Raises:
+            InvalidInputError: If the direction is zero or not finite, or
+                the oracle returns a malformed point.
+            GeometryError: If the approximations become inconsistent even
+                after a rebuild from scratch.
+        """
+        if direction is None:
+            if self.converged:
+                logger.debug("step(): all uncertainty volumes are zero")
+                return
+            unit = self._facet_normals[int(np.argmax(self._nu_volumes))]
+        else:
+            unit = self._unit(direction, "direction")
+        _, offset, relaxed = self._query(unit)
+
+        start = time.perf_counter()
+        removed: np.ndarray | None = None
+        if relaxed:
+            self._outer = self._rebuild_outer()
+        else:
+            old_volume = self._outer.volume
+            try:
+                result = _cut_outer(
+                    self._outer, unit, offset, self.coplanar_tol
+                )
+                if result is not None:
+                    self._check_outer(result[0], old_volume)
+                    self._outer, removed = result
+            except GeometryError as exn:
+                logger.warning(
+                    "incremental outer update inconsistent (%s); "
+                    "rebuilding from all %d planes",
+                    exn,
+                    self._count,
+                )
+                self._outer = self._rebuild_outer()
+                relaxed = True  # every cached volume is stale
+        self._outer_cache = None
+        old_normals = self._facet_normals
+        old_offsets = self._facet_offsets
+        old_volumes = self._nu_volumes
+        self._update_inner_hull()
+        self.timings["hull"] += time.perf_counter() - start
+
+        start = time.perf_counter()
+        match = self._match_facets(old_normals, old_offsets)
+        stale = match < 0
+        if relaxed:
+            stale[:] = True
+        volumes = np.where(stale, 0.0, old_volumes[match])
+        if removed is not None and not relaxed:
+            # nu(F) is cut iff the removed part R = P_outer_old beyond the
+            # new plane reaches beyond F's plane: a vertex of R beyond it.
+            kept = np.flatnonzero(~stale)
+            reach = (
+                removed @ self._facet_normals[kept].T
+                - (self._facet_offsets[kept])
+            )
+            stale[kept[np.any(reach > self.coplanar_tol, axis=0)]] = True
+        self.timings["invalidate"] += time.perf_counter() - start
+
+        start = time.perf_counter()
+        index = np.flatnonzero(stale)
+        volumes[index] = _cap_volumes(
+            self._outer,
+            self._facet_normals[index],
+            self._facet_offsets[index],
+            self.coplanar_tol,
+        )
+        self._nu_volumes = volumes
+        self.timings["volume"] += time.perf_counter() - start
+
+        self.iterations += 1
+        self.history.append(
+            ProjectionRecord(
+                self.iterations,
+                self.support_calls,
+                self._inner_volume,
+                self._outer.volume,
+            )
+        )
+
+    def run(
+        self,
+        *,
+        tol: float = 1e-2,
+        abs_tol: float = 0.0,
+        max_iter: int = 1000,
+    ) -> None:
+        """Iterate :meth:`step` until the approximations are close.
+
+        Stops as soon as one holds:
+
+        .. math::
+
+            \\frac{V_\\text{out} - V_\\text{in}}{V_\\text{in}} \\le
+            \\text{tol}, \\qquad
+            V_\\text{out} - V_\\text{in} \\le \\text{abs\\_tol},
+
+        or ``max_iter`` steps were done in this call, or every uncertainty
+        volume is zero.
+
+        Args:
+            tol: Relative volume gap (dimensionless).
+            abs_tol: Absolute volume gap [m^3].
+            max_iter: Maximum number of steps in this call.
+        """
+        for _ in range(max_iter):
+            if (
+                self.relative_gap <= tol
+                or self.gap <= abs_tol
+                or self.converged
+            ):
+                break
+            self.step()
+        logger.debug(
+            "recursive projection: %d iterations, gap %.3g m^3 (%.3g)",
+            self.iterations,
+            self.gap,
+            self.relative_gap,
+        )
+
+    # -- internals ------------------------------------------------------------
+
+    @property
+    def _pts(self) -> np.ndarray:
+        return self._store[: self._count, : self._d]
+
+    @property
+    def _dirs(self) -> np.ndarray:
+        return self._store[: self._count, self._d : 2 * self._d]
+
+    @property
+    def _offs(self) -> np.ndarray:
+        return self._store[: self._count, 2 * self._d]
+
+    def _unit(self, direction: npt.ArrayLike, name: str) -> np.ndarray:
+        vector = np.asarray(direction, dtype=float).reshape(-1)
+        norm = float(np.linalg.norm(vector))
+        if vector.shape != (self._d,) or not np.isfinite(norm) or norm <= 0:
+            raise InvalidInputError(
+                name, vector, f"expected a finite non-zero ({self._d},) vector"
+            )
+        return vector / norm
+
+    def _query(self, unit: np.ndarray) -> tuple[np.ndarray, float, bool]:
+        """Call the oracle and record the point and its plane.
+
+        The plane offset is :math:`\\max(d^T c^*, \\max_k d^T c^*_k)`: every
+        known point is in :math:`P`, so the true support value is at least
+        that. If :math:`c^*` lies beyond an earlier plane, that plane is
+        relaxed the same way.
+
+        Returns:
+            ``(point, offset, relaxed)``; ``relaxed`` is true when an
+            earlier plane had to be moved out (the outer approximation must
+            be rebuilt).
+        """
+        start = time.perf_counter()
+        raw = self._support(unit.copy())
+        self.timings["support"] += time.perf_counter() - start
+        self.support_calls += 1
+        point = np.asarray(raw, dtype=float).reshape(-1)
+        if point.shape != (self._d,) or not np.all(np.isfinite(point)):
+            raise InvalidInputError(
+                "support(direction)",
+                point,
+                f"the oracle must return a finite ({self._d},) point",
+            )
+        relaxed = False
+        if self._count:
+            value = float(point @ unit)
+            best = float(np.max(self._pts @ unit))
+            if best > value + self.support_tol:
+                logger.warning(
+                    "support oracle: returned point is %.3g m below a "
+                    "known point in its direction",
+                    best - value,
+                )
+            offset = max(value, best)
+            heights = self._dirs @ point
+            excess = float(np.max(heights - self._offs))
+            if excess > self.coplanar_tol:
+                if excess > self.support_tol:
+                    logger.warning(
+                        "support oracle: point %.3g m beyond an earlier "
+                        "plane; relaxing it",
+                        excess,
+                    )
+                np.maximum(self._offs, heights, out=self._offs)
+                relaxed = True
+        else:
+            offset = float(point @ unit)
+        if self._count == self._store.shape[0]:
+            self._store = np.vstack([self._store, np.zeros_like(self._store)])
+        d = self._d
+        row = self._store[self._count]
+        row[:d], row[d : 2 * d], row[2 * d] = point, unit, offset
+        self._count += 1
+        return point, offset, relaxed
+
+    def _ensure_full_dimension(self) -> None:
+        """Query the normals of a flat point set until it has interior.
+
+        Raises:
+            EmptyRegionError: If the support points stay flat.
+        """
+        for _ in range(self._d):
+            width, normal = _thickness(self._pts)
+            if width > self.flat_tol:
+                return
+            self._query(normal)
+            self._query(-normal)
+            new_width, _ = _thickness(self._pts)
+            if new_width <= width + self.flat_tol:
+                break
+        points = self._pts
+        width, normal = _thickness(points)
+        if width <= self.flat_tol:
+            raise EmptyRegionError(
+                f"the region is flat or degenerate: the {points.shape[0]} "
+                f"support points have width {width:.3g} m <= "
+                f"{self.flat_tol:.3g} m along "
+                f"{np.array2string(normal, precision=3)}; it has no "
+                f"{self._d}D interior"
+            )
+
+    def _update_inner_hull(self) -> None:
+        """Add the new support points to the inner hull (qhull incremental).
+
+        Falls back to a hull from scratch if the incremental update fails.
+        """
+        points = self._pts
+        hull = self._inner_hull
+        try:
+            if hull is None:
+                raise QhullError("no hull yet")
+            hull.add_points(points[hull.points.shape[0] :] - self._center)
+        except QhullError:
+            self._center = points.mean(axis=0)
+            hull = ConvexHull(points - self._center, incremental=True)
+        self._inner_hull = hull
+        merged = _merge_triangles(hull, self._center, self.coplanar_tol)
+        self._facet_normals = merged.normals
+        self._facet_offsets = merged.offsets
+        self._inner_vertices = merged.vertices
+        self._inner_volume = merged.volume
+        self._inner_cache = None
+
+    def _match_facets(
+        self, old_normals: np.ndarray, old_offsets: np.ndarray
+    ) -> np.ndarray:
+        """Index of the same (unchanged) old facet for each facet, or -1.
+
+        Two facets are the same when their offsets agree within
+        ``coplanar_tol`` and their normals within ``normal_tol``; candidates
+        are found by binary search on the sorted old offsets.
+        """
+        count = self._facet_offsets.shape[0]
+        match = np.full(count, -1)
+        if old_offsets.shape[0] == 0:
+            return match
+        order = np.argsort(old_offsets)
+        sorted_offsets = old_offsets[order]
+        low = np.searchsorted(
+            sorted_offsets, self._facet_offsets - self.coplanar_tol, "left"
+        )
+        high = np.searchsorted(
+            sorted_offsets, self._facet_offsets + self.coplanar_tol, "right"
+        )
+        for shift in range(int(np.max(high - low, initial=0))):
+            todo = np.flatnonzero((match < 0) & (low + shift < high))
+            if todo.size == 0:
+                break
+            candidate = order[low[todo] + shift]
+            same = np.all(
+                np.abs(self._facet_normals[todo] - old_normals[candidate])
+                <= self.normal_tol,
+                axis=1,
+            )
+            match[todo[same]] = candidate[same]
+        return match
+
+    def _recompute_all_caps(self) -> None:
+        self._nu_volumes = _cap_volumes(
+            self._outer,
+            self._facet_normals,
+            self._facet_offsets,
+            self.coplanar_tol,
+        )
+
+    def _rebuild_outer(self) -> _Outer:
+        """Outer approximation from all planes (qhull, cddlib fallback).
+
+        Raises:
+            GeometryError: If the planes are unbounded or the result is
+                inconsistent with the support points.
+        """
+        normals = self._dirs.copy()
+        offsets = self._offs.copy()
+        try:
+            poly = polyhedron_from_halfspaces(
+                normals,
+                offsets,
+                interior_point=self._pts.mean(axis=0),
+                tol=self.coplanar_tol,
+            )
+        except GeometryError as exn:
+            raise GeometryError(
+                "the query directions do not bound the region (or vertex "
+                f"enumeration failed): {exn}"
+            ) from exn
+        vertices = poly.vertices
+        incidence = np.abs(vertices @ normals.T - offsets) <= self.coplanar_tol
+        facet = incidence.sum(axis=0) >= self._d
+        outer = _Outer(
+            vertices,
+            normals[facet],
+            offsets[facet],
+            incidence[:, facet].astype(float),
+            _plane_basis(normals[facet]),
+        )
+        # The facet fans rely on the incidence: cross-check with qhull.
+        if not abs(outer.volume - poly.volume) <= (
+            self.volume_rtol * poly.volume
+        ):
+            raise GeometryError(
+                f"inconsistent outer volume: {outer.volume:.9g} m^3 from the "
+                f"facet fans, {poly.volume:.9g} m^3 from qhull"
+            )
+        self._check_outer(outer, np.inf)
+        return outer
+
+    def _check_outer(self, outer: _Outer, old_volume: float) -> None:
+        """Raise GeometryError unless outer is consistent."""
+        excess = float(np.max(self._pts @ outer.normals.T - outer.offsets))
+        if excess > self.support_tol:
+            raise GeometryError(
+                f"a support point is {excess:.3g} m outside the outer "
+                "approximation"
+            )
+        violation = float(
+            np.max(outer.vertices @ outer.normals.T - outer.offsets)
+        )
+        if violation > self.support_tol:
+            raise GeometryError(
+                f"an outer vertex violates a plane by {violation:.3g} m"
+            )
+        if not outer.volume <= old_volume * (1.0 + self.volume_rtol):
+            raise GeometryError(
+                f"the outer volume grew from {old_volume:.6g} to "
+                f"{outer.volume:.6g} m^3"
+            )

@@ -1,0 +1,99 @@
+import json
+
+import numpy as np
+import pytest
+
+from robust_region import accelerations as acc
+from robust_region.exceptions import FormatError, InvalidInputError
+from robust_region.io import (
+    load_region,
+    load_stance,
+    region_from_dict,
+    region_to_dict,
+    save_region,
+    save_stance,
+    stance_from_dict,
+    stance_to_dict,
+)
+from robust_region.region import robust_polyhedron, static_polygon
+
+DOC = {
+    "mass": 38.0,
+    "gravity": [0, 0, -9.81],
+    "contacts": [
+        {
+            "position": [0.1, 0.2, 0.0],
+            "normal": [0, 0, 1],
+            "friction": 0.5,
+            "name": "a",
+        },
+        {"position": [-0.1, 0.2, 0.0], "normal": [0, 0, 1], "friction": 0.5},
+        {"position": [0.0, -0.2, 0.0], "normal": [0, 0, 1], "friction": 0.5},
+    ],
+    "com_ball": {"center": [0, 0, 0.8], "radius": 1.0},
+    "force_limit": 800.0,
+}
+
+
+def test_stance_round_trip(tmp_path, paper):
+    stance = stance_from_dict(DOC)
+    assert stance.contacts[0].name == "a"
+    assert stance_from_dict(stance_to_dict(stance)) == stance
+    save_stance(paper, tmp_path / "s.json")
+    assert load_stance(tmp_path / "s.json") == paper
+
+
+@pytest.mark.parametrize(
+    "change, key",
+    [
+        (lambda d: d.pop("mass"), "mass"),
+        (lambda d: d.update(mass="heavy"), "mass"),
+        (lambda d: d.update(gravity=[0, 0]), "gravity"),
+        (lambda d: d.update(contacts={}), "contacts"),
+        (lambda d: d["contacts"][1].pop("normal"), "contacts[1].normal"),
+        (
+            lambda d: d["contacts"][2].update(friction=None),
+            "contacts[2].friction",
+        ),
+        (lambda d: d["com_ball"].pop("radius"), "com_ball.radius"),
+        (lambda d: d.update(force_limit=float("nan")), "force_limit"),
+        (lambda d: d["contacts"][0].update(name=3), "contacts[0].name"),
+    ],
+)
+def test_format_errors_name_the_key(change, key):
+    doc = json.loads(json.dumps(DOC))
+    change(doc)
+    with pytest.raises(FormatError) as info:
+        stance_from_dict(doc)
+    assert info.value.key == key
+    assert str(info.value).startswith(key)
+
+
+def test_value_errors_name_the_field():
+    doc = json.loads(json.dumps(DOC))
+    doc["contacts"][1]["friction"] = -0.5
+    with pytest.raises(InvalidInputError, match=r"contacts\[1\].friction"):
+        stance_from_dict(doc)
+
+
+def test_region_round_trip(tmp_path, paper):
+    for region in (
+        static_polygon(paper),
+        robust_polyhedron(paper, acc.lozenge(0.55, paper.gravity), tol=5e-2),
+    ):
+        doc = region_to_dict(region)
+        assert doc["format"] == "robust_region/region-v1"
+        back = region_from_dict(json.loads(json.dumps(doc)))
+        assert back.dimension == region.dimension
+        np.testing.assert_allclose(back.inner.A, region.inner.A)
+        np.testing.assert_allclose(back.outer.vertices, region.outer.vertices)
+        assert back.measure_inner == pytest.approx(region.measure_inner)
+        save_region(region, tmp_path / "r.json")
+        assert load_region(tmp_path / "r.json").iterations == region.iterations
+
+
+def test_region_format_errors():
+    with pytest.raises(FormatError, match="format"):
+        region_from_dict({"format": "other"})
+    with pytest.raises(FormatError, match="dimension"):
+        region_from_dict({"format": "robust_region/region-v1", "dimension": 4})

@@ -1,0 +1,202 @@
+"""3D robust polyhedron: certificates, method agreement, monotonicity."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from robust_region import accelerations as acc
+from robust_region import examples
+from robust_region.exceptions import (
+    EmptyRegionError,
+    InvalidInputError,
+    NoEquilibriumError,
+    UnboundedRegionError,
+)
+from robust_region.feasibility import is_in_equilibrium
+from robust_region.polyhedron import symmetric_difference
+from robust_region.region import (
+    bounds_polyhedron,
+    robust_polygon,
+    robust_polyhedron,
+    static_polygon,
+)
+from robust_region.stance import Stance
+
+
+@pytest.fixture(scope="module")
+def paper_P(paper):
+    return robust_polyhedron(paper, acc.lozenge(0.55, paper.gravity), tol=5e-3)
+
+
+def certify(stance, region, G, rng, n_vertices=12, beyond=1.01):
+    """Inner vertices robust (one SOCP per g_k); points beyond outer not."""
+    V = region.inner.vertices
+    pick = rng.choice(len(V), size=min(n_vertices, len(V)), replace=False)
+    for v in V[pick]:
+        for g in G.accelerations:
+            assert is_in_equilibrium(stance, v, g[None, :])
+    centre = region.inner.vertices.mean(axis=0)
+    W = region.outer.vertices
+    pick = rng.choice(len(W), size=min(n_vertices, len(W)), replace=False)
+    for w in W[pick]:
+        assert not is_in_equilibrium(stance, centre + beyond * (w - centre), G)
+
+
+def test_paper_volume(paper_P):
+    """Independent computation: 0.4535 m^3 at a 0.14 % gap."""
+    assert paper_P.relative_gap <= 5e-3
+    assert paper_P.measure_inner <= 0.4535 * 1.0014
+    assert paper_P.measure_outer >= 0.4535 * (1 - 0.0014)
+
+
+def test_paper_certificates(paper, paper_P, rng):
+    certify(paper, paper_P, acc.lozenge(0.55, paper.gravity), rng)
+
+
+def test_inner_inside_outer(paper_P):
+    assert np.all(paper_P.outer.contains(paper_P.inner.vertices, tol=1e-7))
+
+
+def test_prisms_agree_with_recursive(paper, paper_P):
+    prisms = robust_polyhedron(
+        paper, acc.lozenge(0.55, paper.gravity), method="prisms", tol=1e-3
+    )
+    assert symmetric_difference(prisms.inner, paper_P.inner) <= 0.02
+    assert np.all(paper_P.outer.contains(prisms.inner.vertices, tol=1e-6))
+
+
+def test_static_G_gives_prism_of_static_polygon(paper):
+    static = static_polygon(paper, tol=1e-4)
+    region = robust_polyhedron(paper, acc.static(paper.gravity), tol=1e-2)
+    # Every horizontal slice of P lies in the static polygon (cut by ball).
+    V = region.inner.vertices
+    assert np.all(static.outer.contains(V[:, :2], tol=1e-6))
+    slice0 = robust_polygon(paper, acc.static(paper.gravity), 0.0, tol=1e-4)
+    assert slice0.measure_inner == pytest.approx(
+        static.measure_inner, rel=2e-3
+    )
+
+
+def test_shrinks_with_margin(paper):
+    volumes = [
+        robust_polyhedron(paper, acc.lozenge(gm, paper.gravity), tol=2e-2)
+        for gm in (0.3, 1.05, 1.55)
+    ]
+    for small, big in zip(volumes[1:], volumes[:-1]):
+        assert small.measure_outer < big.measure_inner
+        assert np.all(big.outer.contains(small.inner.vertices, tol=1e-6))
+
+
+def test_bounds_inside_discretized(paper):
+    r = 0.3
+    bounds = bounds_polyhedron(paper, r, tol=3e-2)
+    ball = robust_polyhedron(paper, acc.ball(r, 8, paper.gravity), tol=2e-2)
+    assert np.all(ball.outer.contains(bounds.inner.vertices, tol=1e-7))
+    assert bounds.measure_inner < ball.measure_inner
+
+
+def test_gap_decreases_with_iterations(paper):
+    G = acc.lozenge(0.55, paper.gravity)
+    gaps = [
+        robust_polyhedron(paper, G, tol=0.0, max_iter=k).relative_gap
+        for k in (5, 20, 60)
+    ]
+    assert gaps[0] > gaps[1] > gaps[2]
+
+
+def test_horizontal_g_rejected_by_prisms(paper):
+    G = acc.explicit([[0, 0, -9.81], [9.81, 0, 0]])
+    with pytest.raises(InvalidInputError, match="non-zero vertical"):
+        robust_polyhedron(paper, G, method="prisms")
+
+
+def test_empty_region_raises(paper):
+    with pytest.raises(NoEquilibriumError, match="no robust equilibrium"):
+        robust_polyhedron(paper, acc.lozenge(30.0, paper.gravity))
+    with pytest.raises(NoEquilibriumError):
+        robust_polyhedron(
+            paper, acc.lozenge(30.0, paper.gravity), method="prisms"
+        )
+
+
+def test_collinear_contacts_raise():
+    stance = Stance.from_arrays(
+        10,
+        (0, 0, -9.81),
+        [(0, 0, 0), (1, 0, 0), (2, 0, 0)],
+        [(0, 0, 1)] * 3,
+        0.5,
+        com_ball=((0, 0, 0), 1.0),
+    )
+    with pytest.raises(EmptyRegionError, match="collinear"):
+        robust_polyhedron(stance, acc.lozenge(0.5))
+
+
+def test_unbounded_prisms_without_ball(flat_feet):
+    with pytest.raises(UnboundedRegionError):
+        robust_polyhedron(
+            flat_feet, acc.static(flat_feet.gravity), method="prisms"
+        )
+
+
+@pytest.mark.parametrize(
+    "make",
+    [examples.stairs_stance, examples.wall_stance, examples.quadruped_stance],
+)
+def test_unseen_style_stances(make, rng):
+    stance = make()
+    G = acc.lozenge(1.0, stance.gravity)
+    region = robust_polyhedron(stance, G, tol=1e-2)
+    assert region.relative_gap <= 1e-2
+    certify(stance, region, G, rng, n_vertices=6)
+    prisms = robust_polyhedron(stance, G, method="prisms", tol=1e-3)
+    assert symmetric_difference(prisms.inner, region.inner) <= 0.02
+
+
+def _random_stance(data):
+    n = data.draw(st.integers(3, 5))
+    positions, normals = [], []
+    for _ in range(n):
+        positions.append(
+            [data.draw(st.floats(-0.4, 0.4)) for _ in range(2)]
+            + [data.draw(st.floats(0.0, 0.3))]
+        )
+        tilt = [data.draw(st.floats(-0.4, 0.4)) for _ in range(2)]
+        normals.append(tilt + [1.0])
+    mu = data.draw(st.floats(0.4, 1.0))
+    return Stance.from_arrays(
+        50.0,
+        (0, 0, -9.81),
+        positions,
+        normals,
+        mu,
+        com_ball=((0, 0, 0.5), 1.0),
+        force_limit=50 * 9.81,
+    )
+
+
+@settings(
+    max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+@given(st.data())
+def test_property_random_stances(data):
+    stance = _random_stance(data)
+    G = acc.lozenge(0.5, stance.gravity)
+    try:
+        region = robust_polyhedron(stance, G, tol=3e-2, max_iter=200)
+    except (NoEquilibriumError, EmptyRegionError):
+        return  # a legitimate outcome for a random stance
+    assert np.all(region.outer.contains(region.inner.vertices, tol=1e-7))
+    rng = np.random.default_rng(1)
+    certify(stance, region, G, rng, n_vertices=4, beyond=1.05)
+
+
+def test_robust2d_slice_matches_3d(paper, paper_P):
+    G = acc.lozenge(0.55, paper.gravity)
+    poly = robust_polygon(paper, G, 0.1, tol=1e-3)
+    for v in poly.inner.vertices:
+        assert paper_P.outer.contains(np.array([[v[0], v[1], 0.1]]), tol=1e-6)[
+            0
+        ]
+    assert is_in_equilibrium(paper, [*poly.inner.vertices[0], 0.1], G)
