@@ -89,3 +89,72 @@ def _listing(names: Sequence[str], limit: int = 20) -> str:
     shown = ", ".join(repr(n) for n in names[:limit])
     more = len(names) - limit
     return shown + (f", ... ({more} more)" if more > 0 else "")
+
+
+class PostureSolveError(PosegenError):
+    """IPOPT did not return a valid posture.
+
+    Attributes:
+        status: IPOPT ``return_status``, e.g.
+            ``"Infeasible_Problem_Detected"``.
+        iterations: Iterations done.
+        worst_group: Constraint group with the largest violation at the
+            returned point (e.g. ``"contact"``), or None if none is violated.
+        violations: Largest violation of every group (scaled NLP units).
+    """
+
+    def __init__(
+        self,
+        status: str,
+        iterations: int,
+        worst_group: str | None,
+        violations: dict[str, float],
+    ) -> None:
+        self.status = status
+        self.iterations = iterations
+        self.worst_group = worst_group
+        self.violations = dict(violations)
+        worst = (
+            f"worst violated group {worst_group!r} "
+            f"({self.violations[worst_group]:.3g})"
+            if worst_group is not None
+            else "no constraint violated"
+        )
+        super().__init__(
+            f"Posture solve failed with status {status} after {iterations} "
+            f"iterations; {worst}"
+        )
+
+
+class ScenarioError(PosegenError, ValueError):
+    """A scenario document is malformed.
+
+    Attributes:
+        key: Path of the offending key, e.g. ``"contacts[1].surface"``.
+        reason: What is wrong with it.
+    """
+
+    def __init__(self, key: str, reason: str) -> None:
+        self.key = key
+        self.reason = reason
+        super().__init__(f"scenario key {key!r}: {reason}")
+
+
+class ViewerError(PosegenError):
+    """The MeshCat viewer failed: server start-up, export or a request.
+
+    The message says which step failed and, for a server that did not
+    start, ends with the server's error output.
+    """
+
+
+class DemoError(PosegenError):
+    """The demo cannot run: a missing piece of the pipeline or a scenario.
+
+    Attributes:
+        step: What the demo was doing (e.g. ``"compare talos_feet"``).
+    """
+
+    def __init__(self, step: str, reason: str) -> None:
+        self.step = step
+        super().__init__(f"demo step {step!r} failed: {reason}")

@@ -1,0 +1,154 @@
+"""Command line interface: ``posegen solve | compare | demo``.
+
+Examples::
+
+    posegen solve examples/talos_feet_hand.json --robust --out R.json
+    posegen compare examples/talos_feet_hand.json --out out/feet_hand
+    posegen demo --out out/demo
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from .exceptions import PosegenError
+
+logger = logging.getLogger(__name__)
+
+
+def _cmd_solve(args: argparse.Namespace) -> int:
+    """Solve one posture and write its posture-v1 document."""
+    from .metrics import real_stance
+    from .regions import robustness_margin
+    from .result import posture_to_dict, save_json
+    from .scenario import load_scenario
+    from .solve import solve_posture
+
+    scenario = load_scenario(args.scenario)
+    robust = bool(args.robust)
+    problem = scenario.build(robust=robust, formulation=args.mode)
+    solution = solve_posture(problem)
+    G = scenario.accelerations()
+    margin = None
+    if G is not None:
+        margin = robustness_margin(real_stance(solution), solution.com, G)
+    save_json(posture_to_dict(solution, margin=margin), args.out)
+    logger.info(
+        "%s posture: %s in %d iterations",
+        problem.formulation,
+        solution.status,
+        solution.iterations,
+    )
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    """Solve S and R, write both postures and the table."""
+    from .compare import compare_scenario
+    from .result import posture_to_dict, save_json
+    from .scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    comparison = compare_scenario(scenario, formulation=args.mode)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    save_json(
+        posture_to_dict(
+            comparison.static, margin=comparison.static_metrics.margin
+        ),
+        out / "static.json",
+    )
+    save_json(
+        posture_to_dict(
+            comparison.robust, margin=comparison.robust_metrics.margin
+        ),
+        out / "robust.json",
+    )
+    save_json(comparison.to_dict(), out / "comparison.json")
+    (out / "comparison.md").write_text(comparison.markdown())
+    sys.stdout.write(comparison.markdown())
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    """Run the demo of :mod:`posegen.demo`."""
+    try:
+        from .demo import run_demo  # type: ignore[attr-defined]
+    except ImportError as exn:
+        logger.error("posegen.demo is not available: %s", exn)
+        return 2
+    run_demo(Path(args.out), live=args.live)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``posegen``."""
+    parser = argparse.ArgumentParser(
+        prog="posegen", description="Robust multi-contact postures."
+    )
+    parser.add_argument(
+        "-v", "--verbose", action="store_true", help="log at INFO level"
+    )
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    solve = commands.add_parser("solve", help="solve one posture")
+    solve.add_argument("scenario", type=Path, help="scenario JSON file")
+    kind = solve.add_mutually_exclusive_group()
+    kind.add_argument(
+        "--static", action="store_true", help="static posture (default)"
+    )
+    kind.add_argument(
+        "--robust", action="store_true", help="robust posture (needs G)"
+    )
+    solve.add_argument(
+        "--mode",
+        choices=("region", "direct"),
+        default="region",
+        help="H c <= b from a region, or one force set per g_k",
+    )
+    solve.add_argument("--out", type=Path, required=True, help="RESULT.json")
+    solve.set_defaults(func=_cmd_solve)
+
+    compare = commands.add_parser("compare", help="static vs robust posture")
+    compare.add_argument("scenario", type=Path, help="scenario JSON file")
+    compare.add_argument(
+        "--mode",
+        choices=("region", "direct"),
+        default="region",
+        help="formulation of the robust posture",
+    )
+    compare.add_argument("--out", type=Path, required=True, help="directory")
+    compare.set_defaults(func=_cmd_compare)
+
+    demo = commands.add_parser("demo", help="run the demo")
+    demo.add_argument("--out", type=Path, default=Path("out/demo"))
+    demo.add_argument("--live", action="store_true", help="live viewer")
+    demo.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``posegen``.
+
+    Returns:
+        0 on success, 1 on a posegen error (logged), 2 on usage errors.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        return int(args.func(args))
+    except PosegenError as exn:
+        logger.error("%s", exn)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,147 @@
+"""Static vs robust postures of a scenario, side by side."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+from .metrics import (
+    PostureMetrics,
+    ReferenceRegions,
+    posture_metrics,
+    reference_regions,
+)
+from .problem import Formulation
+from .scenario import Scenario
+from .solve import PostureSolution, solve_posture
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The static (S) and robust (R) postures of a scenario.
+
+    Attributes:
+        scenario: The scenario.
+        static: Posture S.
+        robust: Posture R.
+        regions: Regions both are measured against (true friction, real
+            contacts).
+        static_metrics: Numbers of S.
+        robust_metrics: Numbers of R.
+    """
+
+    scenario: Scenario
+    static: PostureSolution
+    robust: PostureSolution
+    regions: ReferenceRegions
+    static_metrics: PostureMetrics
+    robust_metrics: PostureMetrics
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary of the table."""
+        return {
+            "scenario": self.scenario.name,
+            "robust": dict(self.scenario.robust or {}),
+            "formulation": self.robust.problem.formulation,
+            "static": self.static_metrics.to_dict(),
+            "robust_posture": self.robust_metrics.to_dict(),
+        }
+
+    def markdown(self) -> str:
+        """The comparison table in Markdown."""
+        return comparison_markdown([self])
+
+
+def _fmt(value: float | None, digits: int = 3) -> str:
+    """Format a number (``-`` for None)."""
+    if value is None:
+        return "-"
+    return f"{value:.{digits}f}"
+
+
+_ROWS: tuple[tuple[str, str, int], ...] = (
+    ("CoM x [m]", "com_x", 3),
+    ("CoM y [m]", "com_y", 3),
+    ("CoM z [m]", "com_z", 3),
+    ("CoM height above lowest contact [m]", "com_height", 3),
+    ("distance to static polygon boundary [m]", "static_distance", 4),
+    ("distance to robust polyhedron P boundary [m]", "robust_distance", 4),
+    ("robustness margin [m/s^2]", "margin", 3),
+    ("normal force min/max [-]", "force_ratio", 3),
+    ("normal force std/mean [-]", "force_spread", 3),
+    ("friction usage max norm(f_t)/(mu f_n) [-]", "friction_usage", 3),
+    ("torque usage max abs(tau)/effort [-]", "torque_usage", 3),
+    ("IPOPT iterations", "iterations", 0),
+    ("IPOPT time [s]", "time_s", 3),
+)
+
+
+def _value(metrics: PostureMetrics, key: str) -> float | None:
+    """A table entry of a posture."""
+    if key.startswith("com_") and key != "com_height":
+        return metrics.com["xyz".index(key[-1])]
+    return getattr(metrics, key)
+
+
+def comparison_markdown(comparisons: list[Comparison]) -> str:
+    """One Markdown table with an S and an R column per scenario.
+
+    Args:
+        comparisons: Scenario comparisons.
+
+    Returns:
+        The table.
+    """
+    header = ["quantity"]
+    for c in comparisons:
+        header += [f"{c.scenario.name} S", f"{c.scenario.name} R"]
+    lines = [
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+    ]
+    for label, key, digits in _ROWS:
+        cells = [label]
+        for c in comparisons:
+            for metrics in (c.static_metrics, c.robust_metrics):
+                cells.append(_fmt(_value(metrics, key), digits))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def compare_scenario(
+    scenario: Scenario,
+    *,
+    formulation: Formulation = "region",
+    **options: Any,
+) -> Comparison:
+    """Solve S and R and measure both.
+
+    Args:
+        scenario: A scenario with a ``robust`` key.
+        formulation: Formulation of the robust posture.
+        **options: More problem options.
+
+    Returns:
+        The comparison.
+
+    Raises:
+        ScenarioError: If the scenario has no ``robust`` key.
+        PostureSolveError: If a posture cannot be found.
+    """
+    G = scenario.accelerations()
+    static = solve_posture(scenario.build(robust=False, **options))
+    robust = solve_posture(
+        scenario.build(robust=True, formulation=formulation, **options)
+    )
+    regions = reference_regions(static, G)
+    return Comparison(
+        scenario=scenario,
+        static=static,
+        robust=robust,
+        regions=regions,
+        static_metrics=posture_metrics(static, regions),
+        robust_metrics=posture_metrics(robust, regions),
+    )

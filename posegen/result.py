@@ -1,0 +1,122 @@
+"""``posegen/posture-v1`` JSON documents of postures."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from robust_region.io import region_to_dict
+
+from .metrics import contact_points, joint_torques
+from .solve import PostureSolution
+
+#: Format tag of posture documents.
+POSTURE_FORMAT: str = "posegen/posture-v1"
+
+
+def posture_to_dict(
+    solution: PostureSolution, *, margin: float | None = None
+) -> dict[str, Any]:
+    """The ``posegen/posture-v1`` document of a posture.
+
+    Args:
+        solution: The posture.
+        margin: Robustness margin [m/s^2] to record (None: not computed,
+            written as ``null``).
+
+    Returns:
+        A JSON-ready dictionary: ``q`` in Pinocchio order, forces in [N]
+        in the world frame applied by the environment on the robot, the
+        ``robust_region/region-v1`` object of the CoM constraint (``null``
+        in the direct formulation).
+    """
+    problem = solution.problem
+    robot = problem.robot
+    model = robot.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, solution.q)
+    states = contact_points(solution)
+    contacts = []
+    index = 0
+    for target in problem.targets:
+        surface = target.surface
+        frame_id = model.getFrameId(surface.frame)
+        placement = data.oMf[frame_id] * surface.offset
+        points = []
+        for local_surface in surface.points:
+            state = states[index]
+            points.append(
+                {
+                    "local": state.local.tolist(),
+                    "surface": np.asarray(local_surface).tolist(),
+                    "world": state.world.tolist(),
+                    "normal": state.normal.tolist(),
+                    "friction": state.friction,
+                    "force": state.force.tolist(),
+                }
+            )
+            index += 1
+        contacts.append(
+            {
+                "surface": surface.name,
+                "frame": surface.frame,
+                "placement": {
+                    "position": placement.translation.tolist(),
+                    "rotation": placement.rotation.tolist(),
+                },
+                "points": points,
+            }
+        )
+    tau = joint_torques(solution)
+    effort = np.asarray(robot.effort_limits, dtype=float)
+    mask = np.asarray(robot.actuated) & np.isfinite(effort) & (effort > 0)
+    region = problem.com_region
+    return {
+        "format": POSTURE_FORMAT,
+        "robot": robot.name,
+        "model": {"urdf": robot.urdf_relpath, "root": "freeflyer"},
+        "mode": "robust" if problem.robust else "static",
+        "formulation": problem.formulation,
+        "status": solution.status,
+        "q": solution.q.tolist(),
+        "com": solution.com.tolist(),
+        "mass": problem.mass,
+        "contacts": contacts,
+        "region": None if region is None else region_to_dict(region.region),
+        "accelerations": (
+            None
+            if problem.accelerations is None
+            else np.asarray(problem.accelerations.accelerations).tolist()
+        ),
+        "margin": None if margin is None else float(margin),
+        "max_torque_ratio": float(np.max(np.abs(tau[mask]) / effort[mask])),
+        "iterations": solution.iterations,
+        "time_s": solution.time_s,
+    }
+
+
+def _finite(value: Any) -> Any:
+    """Replace non-finite floats by None, recursively (strict JSON)."""
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite(v) for v in value]
+    return value
+
+
+def save_json(document: Any, path: str | Path) -> None:
+    """Write a JSON document (non-finite numbers as ``null``).
+
+    Args:
+        document: JSON-ready object.
+        path: Output file; parent directories are created.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(_finite(document), indent=1) + "\n")

@@ -1,0 +1,365 @@
+"""Posture scenarios: robot, contact placements, G and options, as JSON.
+
+A scenario document::
+
+    {"robot": "talos", "reference_posture": "half_sitting",
+     "contacts": [
+       {"surface": "left_foot", "position": [0.0, 0.1, 0.0],
+        "rpy": [0, 0, 0], "friction": 0.7}, ...],
+     "robust": {"lozenge": 1.5},
+     "collisions": true}
+
+``position`` [m] and ``rpy`` [rad] (roll, pitch, yaw as in
+``pinocchio.rpy.rpyToMatrix``) place the surface frame in the world; its
+z axis is the contact normal into the robot. ``robust`` takes exactly one
+of ``{"lozenge": gm}``, ``{"square": gm}`` [m/s^2],
+``{"ball": r, "vertices": k}`` or ``{"accelerations": [[gx, gy, gz], ...]}``
+(absolute vectors). Optional keys: ``"name"``, ``"ground"`` (default
+true), ``"collision_margin"`` [m].
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from robots import RobotModel, list_robots, load_robot
+from robust_region import accelerations as acc
+from robust_region.accelerations import AccelerationSet
+
+from .exceptions import ScenarioError
+from .problem import (
+    DEFAULT_COLLISION_MARGIN,
+    ContactTarget,
+    Formulation,
+    PostureProblem,
+    build_posture_problem,
+)
+
+_KEYS = {
+    "name",
+    "robot",
+    "reference_posture",
+    "contacts",
+    "robust",
+    "collisions",
+    "ground",
+    "collision_margin",
+}
+_CONTACT_KEYS = {"surface", "position", "rpy", "friction"}
+_ROBUST_KINDS = ("lozenge", "square", "ball", "accelerations")
+
+
+@dataclass(frozen=True)
+class ContactSpec:
+    """One contact of a scenario.
+
+    Attributes:
+        surface: Robot surface name.
+        position: Surface frame position in the world (3,) [m].
+        rpy: Surface frame roll, pitch, yaw (3,) [rad].
+        friction: Friction coefficient [-].
+    """
+
+    surface: str
+    position: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+    friction: float
+
+    @property
+    def placement(self) -> pin.SE3:
+        """World placement of the surface frame."""
+        rotation = pin.rpy.rpyToMatrix(np.array(self.rpy, dtype=float))
+        return pin.SE3(rotation, np.array(self.position, dtype=float))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A posture scenario.
+
+    Attributes:
+        name: Label.
+        robot: Robot catalog name.
+        reference_posture: Name of the reference posture.
+        contacts: The contacts.
+        robust: The parsed ``robust`` object (None if absent).
+        collisions: Whether self-collisions are constrained.
+        ground: Whether non-contact links stay above the ground.
+        collision_margin: Minimum capsule distance [m].
+    """
+
+    name: str
+    robot: str
+    reference_posture: str
+    contacts: tuple[ContactSpec, ...]
+    robust: Mapping[str, Any] | None
+    collisions: bool
+    ground: bool
+    collision_margin: float
+
+    def load_robot(self) -> RobotModel:
+        """The scenario's robot (cached by :func:`robots.load_robot`)."""
+        return load_robot(self.robot)
+
+    def accelerations(self) -> AccelerationSet | None:
+        """The set G of the ``robust`` key (None if absent)."""
+        return None if self.robust is None else _accelerations(self.robust)
+
+    def targets(self, robot: RobotModel | None = None) -> list[ContactTarget]:
+        """Contact targets on the robot.
+
+        Raises:
+            ScenarioError: If a surface is unknown to the robot.
+        """
+        robot = self.load_robot() if robot is None else robot
+        targets = []
+        for index, spec in enumerate(self.contacts):
+            if spec.surface not in robot.surfaces:
+                raise ScenarioError(
+                    f"contacts[{index}].surface",
+                    f"unknown surface {spec.surface!r} of {robot.name}; "
+                    f"valid: {', '.join(sorted(robot.surfaces))}",
+                )
+            targets.append(
+                ContactTarget(
+                    robot.surfaces[spec.surface], spec.placement, spec.friction
+                )
+            )
+        return targets
+
+    def build(
+        self,
+        *,
+        robust: bool,
+        formulation: Formulation = "region",
+        **options: Any,
+    ) -> PostureProblem:
+        """Build the static or robust posture problem of the scenario.
+
+        Args:
+            robust: Use the scenario's G (robust posture) or not (static).
+            formulation: ``"region"`` or ``"direct"``.
+            **options: More :func:`~posegen.problem.build_posture_problem`
+                arguments (override the scenario's).
+
+        Returns:
+            The problem.
+
+        Raises:
+            ScenarioError: If ``robust`` is requested without a ``robust``
+                key.
+        """
+        G = self.accelerations()
+        if robust and G is None:
+            raise ScenarioError(
+                "robust", "missing: needed for a robust posture"
+            )
+        robot = self.load_robot()
+        kwargs: dict[str, Any] = {
+            "accelerations": G if robust else None,
+            "formulation": formulation,
+            "reference": self.reference_posture,
+            "collisions": self.collisions,
+            "ground": self.ground,
+            "collision_margin": self.collision_margin,
+        }
+        kwargs.update(options)
+        return build_posture_problem(robot, self.targets(robot), **kwargs)
+
+
+def _number(value: Any, key: str, *, positive: bool = False) -> float:
+    """A finite JSON number (bools rejected)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(key, f"expected a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ScenarioError(key, f"expected a finite number, got {value!r}")
+    if positive and value <= 0:
+        raise ScenarioError(key, f"expected a number > 0, got {value!r}")
+    return float(value)
+
+
+def _vector3(value: Any, key: str) -> tuple[float, float, float]:
+    """A list of 3 finite numbers."""
+    if not isinstance(value, list) or len(value) != 3:
+        raise ScenarioError(
+            key, f"expected a list of 3 numbers, got {value!r}"
+        )
+    x, y, z = (_number(v, f"{key}[{i}]") for i, v in enumerate(value))
+    return (x, y, z)
+
+
+def _bool(value: Any, key: str) -> bool:
+    if not isinstance(value, bool):
+        raise ScenarioError(key, f"expected true or false, got {value!r}")
+    return value
+
+
+def _accelerations(robust: Mapping[str, Any]) -> AccelerationSet:
+    """The acceleration set of a validated ``robust`` object."""
+    if "lozenge" in robust:
+        return acc.lozenge(float(robust["lozenge"]))
+    if "square" in robust:
+        return acc.square(float(robust["square"]))
+    if "ball" in robust:
+        return acc.ball(float(robust["ball"]), int(robust.get("vertices", 8)))
+    return acc.explicit(np.array(robust["accelerations"], dtype=float))
+
+
+def _parse_robust(value: Any) -> dict[str, Any]:
+    """Validate the ``robust`` object."""
+    if not isinstance(value, dict):
+        raise ScenarioError("robust", f"expected an object, got {value!r}")
+    kinds = [k for k in _ROBUST_KINDS if k in value]
+    extra = set(value) - set(_ROBUST_KINDS) - {"vertices"}
+    if extra:
+        raise ScenarioError(
+            f"robust.{sorted(extra)[0]}",
+            f"unknown key; expected one of {', '.join(_ROBUST_KINDS)}",
+        )
+    if len(kinds) != 1:
+        raise ScenarioError(
+            "robust",
+            f"expected exactly one of {', '.join(_ROBUST_KINDS)}, "
+            f"got {sorted(value)}",
+        )
+    kind = kinds[0]
+    if "vertices" in value and kind != "ball":
+        raise ScenarioError("robust.vertices", "only valid with 'ball'")
+    if kind == "accelerations":
+        vectors = value[kind]
+        if not isinstance(vectors, list) or not vectors:
+            raise ScenarioError(
+                "robust.accelerations", "expected a non-empty list of vectors"
+            )
+        rows = [
+            list(_vector3(v, f"robust.accelerations[{i}]"))
+            for i, v in enumerate(vectors)
+        ]
+        return {"accelerations": rows}
+    parsed: dict[str, Any] = {
+        kind: _number(value[kind], f"robust.{kind}", positive=True)
+    }
+    if kind == "ball":
+        k = value.get("vertices", 8)
+        if isinstance(k, bool) or not isinstance(k, int) or k < 4:
+            raise ScenarioError(
+                "robust.vertices", f"expected an integer >= 4, got {k!r}"
+            )
+        parsed["vertices"] = k
+    return parsed
+
+
+def _parse_contact(value: Any, index: int) -> ContactSpec:
+    """Validate one contact object."""
+    key = f"contacts[{index}]"
+    if not isinstance(value, dict):
+        raise ScenarioError(key, f"expected an object, got {value!r}")
+    for name in sorted(_CONTACT_KEYS - {"rpy"}):
+        if name not in value:
+            raise ScenarioError(f"{key}.{name}", "missing")
+    extra = set(value) - _CONTACT_KEYS
+    if extra:
+        raise ScenarioError(f"{key}.{sorted(extra)[0]}", "unknown key")
+    surface = value["surface"]
+    if not isinstance(surface, str):
+        raise ScenarioError(f"{key}.surface", "expected a string")
+    return ContactSpec(
+        surface=surface,
+        position=_vector3(value["position"], f"{key}.position"),
+        rpy=_vector3(value.get("rpy", [0.0, 0.0, 0.0]), f"{key}.rpy"),
+        friction=_number(value["friction"], f"{key}.friction", positive=True),
+    )
+
+
+def parse_scenario(data: Any, *, name: str = "scenario") -> Scenario:
+    """Validate a scenario document.
+
+    Args:
+        data: The decoded JSON object.
+        name: Default label when the document has no ``"name"``.
+
+    Returns:
+        The scenario (the robot is not loaded).
+
+    Raises:
+        ScenarioError: Naming the first offending key.
+    """
+    if not isinstance(data, dict):
+        raise ScenarioError("<root>", f"expected an object, got {data!r}")
+    extra = set(data) - _KEYS
+    if extra:
+        raise ScenarioError(sorted(extra)[0], "unknown key")
+    for key in ("robot", "contacts"):
+        if key not in data:
+            raise ScenarioError(key, "missing")
+    robot = data["robot"]
+    if not isinstance(robot, str) or robot not in list_robots():
+        raise ScenarioError(
+            "robot",
+            f"unknown robot {robot!r}; valid: {', '.join(list_robots())}",
+        )
+    reference = data.get("reference_posture", "half_sitting")
+    if not isinstance(reference, str):
+        raise ScenarioError("reference_posture", "expected a string")
+    contacts = data["contacts"]
+    if not isinstance(contacts, list) or not contacts:
+        raise ScenarioError("contacts", "expected a non-empty list")
+    specs = tuple(_parse_contact(c, i) for i, c in enumerate(contacts))
+    surfaces = [spec.surface for spec in specs]
+    for index, surface in enumerate(surfaces):
+        if surfaces.index(surface) != index:
+            raise ScenarioError(
+                f"contacts[{index}].surface",
+                f"surface {surface!r} is used twice",
+            )
+    robust = (
+        None if data.get("robust") is None else _parse_robust(data["robust"])
+    )
+    label = data.get("name", name)
+    if not isinstance(label, str):
+        raise ScenarioError("name", "expected a string")
+    return Scenario(
+        name=label,
+        robot=robot,
+        reference_posture=reference,
+        contacts=specs,
+        robust=robust,
+        collisions=_bool(data.get("collisions", False), "collisions"),
+        ground=_bool(data.get("ground", True), "ground"),
+        collision_margin=_number(
+            data.get("collision_margin", DEFAULT_COLLISION_MARGIN),
+            "collision_margin",
+        ),
+    )
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario JSON file.
+
+    Args:
+        path: File path.
+
+    Returns:
+        The scenario, named after the file stem unless it has a name.
+
+    Raises:
+        ScenarioError: If the file cannot be read or decoded (key
+            ``"<file>"``), or is malformed.
+    """
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except OSError as exn:
+        raise ScenarioError("<file>", f"cannot read {path}: {exn}") from exn
+    except json.JSONDecodeError as exn:
+        raise ScenarioError(
+            "<file>", f"invalid JSON in {path}: {exn}"
+        ) from exn
+    return parse_scenario(data, name=path.stem)

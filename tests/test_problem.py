@@ -1,0 +1,98 @@
+"""The posture NLP evaluated without IPOPT."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from posegen.exceptions import InvalidInputError
+from posegen.problem import (
+    GROUPS,
+    ContactTarget,
+    build_posture_problem,
+)
+from robots import load_robot, surface_placement
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("talos")
+
+
+@pytest.fixture(scope="module")
+def problem(robot):
+    q = robot.reference_posture()
+    targets = [
+        ContactTarget(
+            robot.surface(name), surface_placement(robot, name, q), 0.7
+        )
+        for name in ("left_foot", "right_foot")
+    ]
+    return build_posture_problem(robot, targets)
+
+
+def test_groups_cover_constraints(problem):
+    stops = [stop for _, _, stop in problem.groups]
+    assert stops[-1] == problem.constraints.numel() == problem.lbg.size
+    assert all(name in GROUPS for name, _, _ in problem.groups)
+    assert problem.nx == problem.nq + 3 * problem.n_points
+
+
+def test_reference_satisfies_geometry(problem):
+    x = problem.initial_guess()
+    violations = problem.violations(x)
+    assert violations["contact"] <= 1e-9
+    assert violations["configuration"] <= 1e-12
+    assert violations["joint limit"] == 0.0
+    assert violations["friction"] == 0.0
+
+
+def test_static_torques_match_pinocchio(problem, robot):
+    rng = np.random.default_rng(3)
+    model = robot.model
+    data = model.createData()
+    lower = np.array(robot.lower_limits)
+    upper = np.array(robot.upper_limits)
+    lower[:7], upper[:7] = -1.0, 1.0
+    q = pin.randomConfiguration(model, lower, upper)
+    phi = rng.normal(size=3 * problem.n_points)
+    x = np.concatenate([q, phi])
+    values = problem.constraint_values(x)
+    name, start, stop = next(
+        g for g in problem.groups if g[0] == "equilibrium"
+    )
+    tau = pin.computeGeneralizedGravity(model, data, q).copy()
+    pin.framesForwardKinematics(model, data, q)
+    forces = problem.force_scale * phi.reshape(-1, 3)
+    for (frame, local), force in zip(problem.point_frames, forces):
+        frame_id = model.getFrameId(frame)
+        J = pin.computeFrameJacobian(
+            model, data, q, frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
+        lever = data.oMf[frame_id].rotation @ local
+        tau -= (J[:3] - pin.skew(lever) @ J[3:]).T @ force
+    weight = problem.mass * 9.81
+    assert np.allclose(values[start:stop], tau[:6] / weight, atol=1e-10)
+
+
+def test_com_region_rows(problem):
+    region = problem.com_region
+    assert region.kind == "static"
+    assert np.allclose(np.linalg.norm(region.H, axis=1), 1.0)
+    assert np.allclose(region.H[:, 2], 0.0)
+    # The half-sitting CoM is inside the static polygon.
+    assert region.signed_distance(problem.com(problem.reference)) > 0.0
+
+
+def test_invalid_inputs(robot, problem):
+    with pytest.raises(InvalidInputError, match="formulation"):
+        build_posture_problem(robot, problem.targets, formulation="bad")
+    with pytest.raises(InvalidInputError, match="at least one contact"):
+        build_posture_problem(robot, [])
+    with pytest.raises(InvalidInputError, match="cone_sides"):
+        build_posture_problem(robot, problem.targets, cone_sides=3)
+    with pytest.raises(InvalidInputError, match="q0"):
+        problem.initial_guess(np.zeros(3))
+    with pytest.raises(InvalidInputError, match="friction"):
+        ContactTarget(robot.surface("left_foot"), pin.SE3.Identity(), -1.0)

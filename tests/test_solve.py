@@ -1,0 +1,200 @@
+"""Postures verified independently (Pinocchio, coal, clarabel SOCP)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from posegen.compare import compare_scenario
+from posegen.exceptions import PostureSolveError
+from posegen.problem import ContactTarget, build_posture_problem
+from posegen.scenario import load_scenario
+from posegen.solve import solve_posture
+from robots import check_collisions, load_robot
+from robust_region.contacts import Contact
+from robust_region.feasibility import is_in_equilibrium
+from robust_region.stance import Stance
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+NAMES = ("talos_feet", "talos_feet_hand", "talos_foot_hand")
+
+
+@pytest.fixture(scope="module")
+def comparisons():
+    return {
+        name: compare_scenario(load_scenario(EXAMPLES / f"{name}.json"))
+        for name in NAMES
+    }
+
+
+def _postures(comparisons):
+    for name, comparison in comparisons.items():
+        yield name, "S", comparison.static
+        yield name, "R", comparison.robust
+
+
+def _points(solution):
+    """(frame id, world point, local point, target) per contact point."""
+    model = solution.problem.robot.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, solution.q)
+    rows = []
+    for target in solution.problem.targets:
+        frame_id = model.getFrameId(target.surface.frame)
+        offset = target.surface.offset
+        for p_surface, p_target in zip(
+            target.surface.points, target.world_points
+        ):
+            local = offset.act(np.asarray(p_surface))
+            rows.append(
+                (frame_id, data.oMf[frame_id].act(local), target, p_target)
+            )
+    return data, rows
+
+
+def _torques(solution):
+    """tau = g(q) - sum J^T f with Pinocchio frame Jacobians."""
+    model = solution.problem.robot.model
+    data = model.createData()
+    q = solution.q
+    tau = pin.computeGeneralizedGravity(model, data, q).copy()
+    pin.framesForwardKinematics(model, data, q)
+    _, rows = _points(solution)
+    for (frame_id, world, _, _), force in zip(rows, solution.forces):
+        J = pin.computeFrameJacobian(
+            model, data, q, frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
+        lever = world - data.oMf[frame_id].translation
+        tau -= (J[:3] - pin.skew(lever) @ J[3:]).T @ force
+    return tau
+
+
+def test_contacts_at_targets(comparisons):
+    for name, kind, solution in _postures(comparisons):
+        data, rows = _points(solution)
+        for frame_id, world, target, p_target in rows:
+            assert np.linalg.norm(world - p_target) <= 1e-6, (name, kind)
+            if target.surface.kind == "surface":
+                placement = data.oMf[frame_id] * target.surface.offset
+                error = placement.rotation.T @ target.placement.rotation
+                assert np.linalg.norm(pin.log3(error)) <= 1e-6
+
+
+def test_joint_limits(comparisons):
+    for _, _, solution in _postures(comparisons):
+        robot = solution.problem.robot
+        q = solution.q
+        assert abs(np.linalg.norm(q[3:7]) - 1) <= 1e-8
+        assert np.all(q[7:] >= robot.lower_limits[7:] - 1e-8)
+        assert np.all(q[7:] <= robot.upper_limits[7:] + 1e-8)
+
+
+def test_whole_body_equilibrium_and_torques(comparisons):
+    for name, kind, solution in _postures(comparisons):
+        problem = solution.problem
+        weight = problem.mass * np.linalg.norm(problem.gravity)
+        tau = _torques(solution)
+        assert np.max(np.abs(tau[:6])) <= 1e-6 * weight, (name, kind)
+        robot = problem.robot
+        effort = robot.effort_limits
+        mask = robot.actuated & np.isfinite(effort)
+        assert np.all(np.abs(tau[mask]) <= effort[mask] * (1 + 1e-6))
+
+
+def test_friction(comparisons):
+    for _, _, solution in _postures(comparisons):
+        _, rows = _points(solution)
+        for (_, _, target, _), force in zip(rows, solution.forces):
+            n = target.normal
+            fn = n @ force
+            ft = np.linalg.norm(force - fn * n)
+            assert fn >= -1e-6
+            assert ft <= target.friction * fn + 1e-6
+
+
+def test_no_penetration_on_real_geometry(comparisons):
+    for name, kind, solution in _postures(comparisons):
+        report = check_collisions(solution.problem.robot, solution.q)
+        assert not report.penetrations(-0.005), (name, kind, report.worst)
+
+
+def test_com_in_region(comparisons):
+    for _, _, solution in _postures(comparisons):
+        region = solution.problem.com_region
+        com = solution.com
+        model = solution.problem.robot.model
+        data = model.createData()
+        assert np.allclose(pin.centerOfMass(model, data, solution.q), com)
+        assert np.all(region.H @ com <= region.b + 1e-6)
+
+
+def _real_stance(solution):
+    _, rows = _points(solution)
+    contacts = [
+        Contact(world, target.normal, target.friction)
+        for _, world, target, _ in rows
+    ]
+    return Stance(solution.problem.mass, solution.problem.gravity, contacts)
+
+
+def test_robust_posture_is_robust(comparisons):
+    for name, comparison in comparisons.items():
+        solution = comparison.robust
+        G = comparison.scenario.accelerations()
+        stance = _real_stance(solution)
+        assert is_in_equilibrium(stance, solution.com, G), name
+        assert is_in_equilibrium(stance, comparison.static.com), name
+
+
+def test_robust_margin_larger(comparisons):
+    for name, comparison in comparisons.items():
+        static = comparison.static_metrics.margin
+        robust = comparison.robust_metrics.margin
+        assert static < robust, name
+        assert robust >= comparison.scenario.robust.get("lozenge", 0) - 1e-3
+
+
+def test_table(comparisons):
+    text = comparisons["talos_feet"].markdown()
+    assert "robustness margin" in text
+    assert text.count("\n") == 15
+
+
+def test_direct_mode_is_robust():
+    scenario = load_scenario(EXAMPLES / "talos_feet_hand.json")
+    problem = scenario.build(
+        robust=True, formulation="direct", collisions=False
+    )
+    solution = solve_posture(problem)
+    assert problem.com_region is None
+    assert solution.force_sets.shape == (4, 9, 3)
+    stance = _real_stance(solution)
+    assert is_in_equilibrium(stance, solution.com, scenario.accelerations())
+    weight = problem.mass * 9.81
+    assert np.max(np.abs(_torques(solution)[:6])) <= 1e-6 * weight
+
+
+def test_unreachable_contact_raises():
+    robot = load_robot("talos")
+    targets = [
+        ContactTarget(robot.surface("left_foot"), pin.SE3.Identity(), 0.7),
+        ContactTarget(
+            robot.surface("right_hand"),
+            pin.SE3(np.eye(3), np.array([2.5, 0.0, 1.0])),
+            0.5,
+        ),
+    ]
+    problem = build_posture_problem(
+        robot, targets, formulation="direct", ground=False
+    )
+    with pytest.raises(PostureSolveError) as info:
+        solve_posture(problem, max_iter=60)
+    error = info.value
+    assert error.worst_group == "contact"
+    assert error.status in str(error)
+    assert error.status != "Solve_Succeeded"
+    assert error.iterations > 0
+    assert "worst violated group 'contact'" in str(error)
