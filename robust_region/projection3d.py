@@ -492,7 +492,11 @@ class RecursiveProjection3D:
 
     @property
     def offsets(self) -> np.ndarray:
-        """Support values :math:`d^T c^*` [m], shape ``(n,)``, same order."""
+        """Plane offsets [m], shape ``(n,)``, same order as ``directions``.
+
+        :math:`d_k^T c^*_k` for an exact oracle; in general the largest
+        :math:`d_k^T c` over all known points (see :meth:`step`).
+        """
         return self._offs.copy()
 
     @property
@@ -927,19 +931,31 @@ class RecursiveProjection3D:
         return outer
 
     def _check_outer(self, outer: _Outer, old_volume: float) -> None:
-        """Raise GeometryError unless outer is consistent."""
+        """Check an outer approximation against the known facts.
+
+        All support points are inside, every vertex satisfies every plane
+        and lies on the planes its incidence says (within ``support_tol``),
+        and the volume did not grow (within ``volume_rtol``).
+
+        Raises:
+            GeometryError: On the first failed check.
+        """
         excess = float(np.max(self._pts @ outer.normals.T - outer.offsets))
         if excess > self.support_tol:
             raise GeometryError(
                 f"a support point is {excess:.3g} m outside the outer "
                 "approximation"
             )
-        violation = float(
-            np.max(outer.vertices @ outer.normals.T - outer.offsets)
-        )
+        residual = outer.vertices @ outer.normals.T - outer.offsets
+        violation = float(np.max(residual))
         if violation > self.support_tol:
             raise GeometryError(
                 f"an outer vertex violates a plane by {violation:.3g} m"
+            )
+        drift = float(np.max(np.abs(residual) * outer.incidence))
+        if drift > self.support_tol:
+            raise GeometryError(
+                f"an outer vertex is {drift:.3g} m off a plane it is on"
             )
         if not outer.volume <= old_volume * (1.0 + self.volume_rtol):
             raise GeometryError(

@@ -349,3 +349,45 @@ def test_custom_init_directions():
     rp.run(tol=0.1)
     assert rp.relative_gap <= 0.1
     check_cache(rp)
+
+
+# -- fallbacks ----------------------------------------------------------------
+
+
+def test_inconsistent_incremental_outer_is_rebuilt(monkeypatch, caplog):
+    from robust_region import projection3d as p3
+
+    M, center = random_ellipsoid(9)
+    rp = RecursiveProjection3D(ellipsoid_oracle(M, center))
+    real = p3._cut_outer
+
+    def corrupt(outer, normal, offset, eps):
+        result = real(outer, normal, offset, eps)
+        if result is None:
+            return None
+        clipped, removed = result
+        clipped.vertices = clipped.vertices * 0.5  # silently wrong
+        return clipped, removed
+
+    monkeypatch.setattr(p3, "_cut_outer", corrupt)
+    with caplog.at_level(logging.WARNING, logger="robust_region.projection3d"):
+        for _ in range(5):
+            rp.step()
+    assert caplog.text.count("rebuilding from all") == 5  # every time
+    assert np.all(rp.outer.contains(rp.points, tol=1e-9))
+    check_cache(rp)
+
+
+def test_rebuild_failure_raises(monkeypatch):
+    from robust_region import projection3d as p3
+
+    M, center = random_ellipsoid(10)
+    rp = RecursiveProjection3D(ellipsoid_oracle(M, center))
+
+    def broken(*args, **kwargs):
+        raise GeometryError("simulated inconsistency")
+
+    monkeypatch.setattr(p3, "_cut_outer", broken)
+    monkeypatch.setattr(p3, "polyhedron_from_halfspaces", broken)
+    with pytest.raises(GeometryError, match="simulated inconsistency"):
+        rp.step()
