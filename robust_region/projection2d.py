@@ -16,7 +16,9 @@ the largest area, and splits that triangle in two.
 
 from __future__ import annotations
 
+import bisect
 import logging
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -80,6 +82,7 @@ class RecursiveProjection2D:
     init_directions: npt.ArrayLike | None = None
     point_tol: float = POINT_TOL
     supports: list[_Support] = field(default_factory=list, init=False)
+    _angles: list[float] = field(default_factory=list, init=False)
     iterations: int = field(default=0, init=False)
     support_calls: int = field(default=0, init=False)
     support_time: float = field(default=0.0, init=False)
@@ -121,15 +124,17 @@ class RecursiveProjection2D:
         point = np.asarray(self.support(direction), dtype=float)
         self.support_time += time.perf_counter() - start
         self.support_calls += 1
-        angle = float(np.arctan2(direction[1], direction[0])) % (2 * np.pi)
-        return _Support(angle, direction, point, float(direction @ point))
+        dx, dy = float(direction[0]), float(direction[1])
+        angle = math.atan2(dy, dx) % (2 * math.pi)
+        offset = dx * float(point[0]) + dy * float(point[1])
+        return _Support(angle, direction, point, offset)
 
     def _points(self) -> np.ndarray:
         return np.array([s.point for s in self.supports])
 
     def _insert(self, item: _Support) -> int:
-        angles = [s.angle for s in self.supports]
-        index = int(np.searchsorted(angles, item.angle))
+        index = bisect.bisect_left(self._angles, item.angle)
+        self._angles.insert(index, item.angle)
         self.supports.insert(index, item)
         return index
 
@@ -137,7 +142,8 @@ class RecursiveProjection2D:
         """Area of the uncertainty triangle between supports i and i+1."""
         a = self.supports[i]
         b = self.supports[(i + 1) % len(self.supports)]
-        dx, dy = a.point - b.point
+        dx = a.point[0] - b.point[0]
+        dy = a.point[1] - b.point[1]
         if dx * dx + dy * dy <= self.point_tol**2:
             return 0.0
         w = _line_intersection(a, b)
@@ -184,21 +190,29 @@ class RecursiveProjection2D:
         """
         start = time.perf_counter()
         if direction is None:
-            i = int(np.argmax(self._areas))
+            areas = self._areas
+            i = max(range(len(areas)), key=areas.__getitem__)
             a = self.supports[i].point
             b = self.supports[(i + 1) % len(self.supports)].point
-            edge = b - a
-            d = np.array([edge[1], -edge[0]]) / np.linalg.norm(edge)
+            ex, ey = float(b[0] - a[0]), float(b[1] - a[1])
+            norm = math.hypot(ex, ey)
+            d = np.array([ey / norm, -ex / norm])
+            neighbours = (a, b)
         else:
             d = np.asarray(direction, dtype=float)
             d = d / np.linalg.norm(d)
+            neighbours = None
         self.geometry_time += time.perf_counter() - start
         item = self._query(d)
         start = time.perf_counter()
         # The true support value is at least that of every known point:
         # an interior-point solution slightly inside must not cut the
         # outer approximation into the inner one.
-        known = float(np.max(self._points() @ d))
+        # For an edge normal, the known maximum is at the edge's ends.
+        if neighbours is None:
+            known = float(np.max(self._points() @ d))
+        else:
+            known = max(float(d[0] * p[0] + d[1] * p[1]) for p in neighbours)
         if item.offset < known:
             item.offset = known
         index = self._insert(item)

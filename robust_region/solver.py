@@ -139,7 +139,6 @@ class ConicSolver:
             )
         except BaseException as exn:  # clarabel raises PanicException
             raise SolverError("SetupFailed", None, str(exn)) from exn
-        self._q = np.asarray(problem.q, dtype=float)
 
     def solve(
         self,
@@ -163,10 +162,7 @@ class ConicSolver:
         """
         start = time.perf_counter()
         if q is not None:
-            q_ = np.asarray(q, dtype=float)
-            if not np.array_equal(q_, self._q):
-                self._solver.update(q=q_)
-                self._q = q_
+            self._solver.update(q=np.asarray(q, dtype=float))
         try:
             solution = self._solver.solve()
         except BaseException as exn:  # pragma: no cover - clarabel panic
@@ -235,6 +231,7 @@ class SupportOracle:
     def __init__(self, problem: SupportProblem, **options: Any) -> None:
         self.problem = problem
         self.solver = ConicSolver(problem.conic, **options)
+        self._q = np.zeros(problem.conic.n_vars)
 
     @property
     def calls(self) -> int:
@@ -266,5 +263,12 @@ class SupportOracle:
         )
 
     def __call__(self, direction: npt.ArrayLike) -> np.ndarray:
-        """Free coordinates of the extremal point in ``direction`` [m]."""
-        return self.query(direction).point
+        """Free coordinates of the extremal point in ``direction`` [m].
+
+        The fast path of recursive projections: only the cost vector is
+        updated and only the CoM coordinates are extracted.
+        """
+        d = np.asarray(direction, dtype=float)
+        self._q[: self.problem.dimension] = -d
+        x = self.solver.solve(self._q, direction=d).x
+        return x[: self.problem.dimension]
