@@ -1090,9 +1090,11 @@ class SceneViewer:
 
         meshcat 0.3.2's orbit controls always look at the origin (its
         viewer has no ``set_target`` command and ignores transforms of
-        ``/Cameras/default``), so the scene (``/meshcat``, the grid and
-        the axes) is shifted by ``-target`` and the camera is placed at
-        ``position - target``.
+        ``/Cameras/default``), so the scene (``/meshcat`` and the axes) is
+        shifted by ``-target`` and the camera is placed at
+        ``position - target``. meshcat's default grid (20 m wide, seen
+        nearly edge-on from a robot's height) is replaced by a 4 m ground
+        slab at z = 0 (:meth:`add_ground`), which reads better.
 
         Args:
             position: Camera position [m].
@@ -1102,13 +1104,32 @@ class SceneViewer:
         t = np.asarray(target, dtype=float).reshape(3)
         p = np.asarray(position, dtype=float).reshape(3) - t
         shift = mtf.translation_matrix(-t)
-        for path in ("/meshcat", "/Grid", "/Axes"):
+        for path in ("/meshcat", "/Axes"):
             self.visualizer[path].set_transform(shift)
+        self.add_ground()
         # The camera node is in three.js's y-up frame: (x, y, z) of the
         # world is (x, z, -y) there.
         self.visualizer["/Cameras/default/rotated/<object>"].set_property(
             "position", [float(p[0]), float(p[2]), float(-p[1])]
         )
+
+    def add_ground(self, size: float = 4.0, height: float = 0.0) -> None:
+        """Draw a translucent ground slab instead of meshcat's grid.
+
+        Args:
+            size: Side of the square slab [m].
+            height: Ground height [m] (world frame).
+        """
+        self._check_open()
+        self.visualizer["/Grid"].set_property("visible", False)
+        ground = self.visualizer["/meshcat/ground"]
+        ground.set_object(
+            mg.Box([size, size, 0.002]),
+            mg.MeshLambertMaterial(
+                color=0xCCCCCC, opacity=0.6, transparent=True
+            ),
+        )
+        ground.set_transform(mtf.translation_matrix([0, 0, height - 0.001]))
 
     # -- output -------------------------------------------------------------
 
