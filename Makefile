@@ -30,6 +30,7 @@ test: $(STAMP) chromium
 lint: $(STAMP)
 	$(BIN)/ruff check robust_region posegen robots tests benchmarks examples
 	$(BIN)/ruff format --check robust_region posegen robots tests benchmarks examples
+	$(BIN)/mypy
 
 paper: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py

@@ -86,11 +86,25 @@ class CapsuleLike(Protocol):
         radius: Radius in [m].
     """
 
-    name: str
-    parent_joint: int
-    a: npt.ArrayLike
-    b: npt.ArrayLike
-    radius: float
+    @property
+    def name(self) -> str:
+        """Name of the capsule."""
+
+    @property
+    def parent_joint(self) -> int:
+        """Index of the parent joint."""
+
+    @property
+    def a(self) -> npt.ArrayLike:
+        """First segment end [m]."""
+
+    @property
+    def b(self) -> npt.ArrayLike:
+        """Second segment end [m]."""
+
+    @property
+    def radius(self) -> float:
+        """Radius [m]."""
 
 
 def _endpoints(capsule: CapsuleLike) -> tuple[np.ndarray, np.ndarray]:

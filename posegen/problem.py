@@ -69,7 +69,7 @@ import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import casadi as ca
 import numpy as np
@@ -355,15 +355,17 @@ class PostureProblem:
 
     def constraint_values(self, x: npt.ArrayLike) -> np.ndarray:
         """Constraint vector at ``x`` (scaled as in the NLP)."""
-        return np.asarray(self._function("g")(x)).reshape(-1)
+        x_ = np.asarray(x, dtype=float)
+        return np.asarray(self._function("g")(x_)).reshape(-1)
 
     def cost_value(self, x: npt.ArrayLike) -> float:
         """Cost at ``x``."""
-        return float(self._function("f")(x))
+        return float(self._function("f")(np.asarray(x, dtype=float)))
 
     def com(self, q: npt.ArrayLike) -> np.ndarray:
         """CoM (3,) [m] at configuration ``q``."""
-        return np.asarray(self._function("com")(q)).reshape(3)
+        q_ = np.asarray(q, dtype=float)
+        return np.asarray(self._function("com")(q_)).reshape(3)
 
     def candidate_distances(self, q: npt.ArrayLike) -> np.ndarray:
         """Capsule distances [m] of :attr:`collision_candidates` at ``q``."""
@@ -796,7 +798,8 @@ def build_posture_problem(
             )
         )
 
-    config = kin.configuration_constraints()
+    # Built from kin.q, an SX symbol, so the result is SX.
+    config = cast(ca.SX, kin.configuration_constraints())
     add("configuration", config, 0.0, 0.0)
 
     contact_rows = []

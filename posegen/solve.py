@@ -148,7 +148,10 @@ def solve_posture(
             break
         if extended is current:
             raise PostureSolveError(
-                solution.status, iterations, "collision", solution.violations
+                solution.status,
+                iterations,
+                "collision",
+                dict(solution.violations),
             )
         logger.debug("collision active set: %d pairs added", len(close))
         current = extended

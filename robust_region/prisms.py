@@ -138,7 +138,7 @@ def prism_intersection(
                 ball.center, ball.radius, outer=True, points=ball_points
             )
         )
-    result = {}
+    result: dict[str, Any] = {}
     for name, rows in (("inner", inner_rows), ("outer", outer_rows)):
         A = np.vstack([r[0] for r in rows])
         b = np.concatenate([r[1] for r in rows])

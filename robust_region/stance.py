@@ -212,7 +212,7 @@ class Stance:
 
     def replace(self, **changes: Any) -> Stance:
         """Return a copy with some fields replaced (validated again)."""
-        fields = {
+        fields: dict[str, Any] = {
             "mass": self.mass,
             "gravity": self.gravity,
             "contacts": self.contacts,
