@@ -57,6 +57,9 @@ logger = logging.getLogger(__name__)
 #: plane are coplanar.
 DEFAULT_TOL = 1e-9
 
+#: Consistency tolerance of vertex enumeration from half-spaces [m].
+HALFSPACE_TOL = 1e-7
+
 
 @dataclass(frozen=True, eq=False)
 class Polyhedron:
@@ -522,7 +525,7 @@ def polyhedron_from_halfspaces(
     b: npt.ArrayLike,
     *,
     interior_point: npt.ArrayLike | None = None,
-    tol: float = DEFAULT_TOL,
+    tol: float = HALFSPACE_TOL,
     interior_tol: float = DEFAULT_TOL,
 ) -> Polyhedron:
     """Vertex enumeration of :math:`\\{x \\mid A x \\le b\\}`.
@@ -540,7 +543,9 @@ def polyhedron_from_halfspaces(
         A: Normals, shape ``(m, d)`` (need not be normalised).
         b: Offsets [m], shape ``(m,)``.
         interior_point: Strictly interior point [m], optional.
-        tol: Incidence and consistency tolerance [m].
+        tol: Incidence and consistency tolerance [m]; vertices of nearly
+            parallel planes are only accurate to about 1e-8 m, hence a
+            default above ``DEFAULT_TOL``.
         interior_tol: Chebyshev radius [m] at or below which the set is
             considered flat or empty.
 
