@@ -200,3 +200,26 @@ def test_robust2d_slice_matches_3d(paper, paper_P):
             0
         ]
     assert is_in_equilibrium(paper, [*poly.inner.vertices[0], 0.1], G)
+
+
+def test_force_limit_applies_to_each_force_set(paper, rng):
+    """A tight per-set limit: recursive and prisms agree and certify.
+
+    Applying the limit to the sum of the K force sets (a known bug of the
+    authors' code) would shrink the recursive region but not the prisms.
+    """
+    tight = paper.replace(force_limit=0.45 * paper.weight)
+    G = acc.lozenge(0.55, tight.gravity)
+    region = robust_polyhedron(tight, G, tol=1e-2)
+    loose = robust_polyhedron(paper, G, tol=1e-2)
+    assert region.measure_outer < 0.95 * loose.measure_inner  # it binds
+    prisms = robust_polyhedron(tight, G, method="prisms", tol=1e-3)
+    assert symmetric_difference(prisms.inner, region.inner) <= 0.02
+    certify(tight, region, G, rng, n_vertices=6)
+
+
+def test_bounds_region_respects_the_com_ball(paper):
+    stance = paper.replace(com_ball=paper.com_ball.__class__((0, 0, 0.2), 0.5))
+    region = bounds_polyhedron(stance, 0.05, tol=3e-2)
+    distances = np.linalg.norm(region.inner.vertices - [0, 0, 0.2], axis=1)
+    assert np.all(distances <= 0.5 + 1e-7)
