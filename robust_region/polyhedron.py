@@ -185,13 +185,39 @@ class Polyhedron:
 
 @dataclass(frozen=True)
 class _MergedHull:
-    """Convex hull with coplanar triangles merged (internal)."""
+    """Convex hull with coplanar triangles merged (internal).
+
+    ``state`` lets :func:`_merge_triangles` update the result of the same
+    (incremental) hull after new points were added, touching only the
+    facets whose normal or vertex set changed.
+    """
 
     normals: np.ndarray  # (f, d) unit outward normals of merged facets
     offsets: np.ndarray  # (f,) [m]
     vertices: np.ndarray  # (n, d) extreme points [m]
     vertex_index: np.ndarray  # (n,) indices of the vertices in the input
     volume: float  # [m^d]
+    state: _MergeState | None = field(default=None, repr=False)
+
+
+@dataclass(frozen=True)
+class _MergeState:
+    """What :func:`_merge_triangles` reuses on the next call (internal).
+
+    Heights are in the hull's (centred) frame. ``pair_facet`` and
+    ``pair_point`` list the hull vertices within ``tol`` of the top of
+    each merged facet.
+    """
+
+    keys: np.ndarray  # (t,) sorted-vertex keys of the triangles
+    group: np.ndarray  # (t,) merged facet of each triangle
+    normals: np.ndarray  # (f, d)
+    top: np.ndarray  # (f,) max height of a hull vertex
+    top_point: np.ndarray  # (f,) a hull vertex achieving it
+    pair_facet: np.ndarray  # (p,)
+    pair_point: np.ndarray  # (p,)
+    is_vertex: np.ndarray  # (N,) bool, hull vertices
+    tol: float
 
 
 def _check_points(points: npt.ArrayLike, name: str) -> np.ndarray:
@@ -247,46 +273,73 @@ def _merged_hull(
     return _merge_triangles(ConvexHull(V - center), center, tol)
 
 
+#: Base of the integer keys of hull triangles (sorted vertex indices): the
+#: incremental merge is used only for fewer points than this.
+_KEY_BASE = 1 << 20
+
+
+def _triangle_keys(simplices: np.ndarray) -> np.ndarray:
+    """One integer per triangle (its sorted vertex indices), ``(t,)``."""
+    ordered = np.sort(simplices, axis=1).astype(np.int64)
+    keys = ordered[:, 0]
+    for axis in range(1, ordered.shape[1]):
+        keys = keys * _KEY_BASE + ordered[:, axis]
+    return keys
+
+
 def _merge_triangles(
-    hull: ConvexHull, center: np.ndarray, tol: float
+    hull: ConvexHull,
+    center: np.ndarray,
+    tol: float,
+    state: _MergeState | None = None,
 ) -> _MergedHull:
     """Group the triangles of a qhull hull into facets.
 
     Two adjacent triangles belong to the same facet when their normals
     point the same way and every vertex of one is within ``tol`` of the
     plane of the other; groups are the connected components of that
-    relation. A merged facet gets the normalised sum of its triangle
-    normals and the offset :math:`\\max_v n^T v` over the hull vertices, so
-    that it supports the hull exactly. Hull vertices lying on fewer than
-    ``d`` merged facets (points inside a facet or an edge) are not extreme
-    and are dropped.
+    relation, ordered by their first triangle. A merged facet gets the
+    normalised sum of its triangle normals and the offset
+    :math:`\\max_v n^T v` over the hull vertices, so that it supports the
+    hull exactly. Hull vertices lying on fewer than ``d`` merged facets
+    (within ``tol`` of the offset: points inside a facet or an edge) are
+    not extreme and are dropped.
+
+    The relation only looks at neighbouring triangles (linear in the
+    number of triangles). With ``state`` (from the previous call on the
+    same incremental hull, points only added), the offset and the
+    vertices on the facet are recomputed only for facets whose normal
+    changed, whose highest vertex left the hull, or that a new vertex
+    rises above; the others only compare with the new vertices. The
+    result is the same as from scratch.
 
     Args:
         hull: qhull hull of ``points - center`` (possibly incremental).
         center: Translation of the hull's points [m].
         tol: Coplanarity tolerance [m].
+        state: ``state`` of the previous result on this hull, or ``None``.
 
     Returns:
         The merged facets and extreme vertices, in the original frame.
     """
     points = hull.points
+    count = points.shape[0]
     d = points.shape[1]
     equations = hull.equations
     normals = equations[:, :d]
     simplices = hull.simplices
     neighbors = hull.neighbors
+    f = equations.shape[0]
     # dist[i, k, l]: distance of vertex l of the k-th neighbour of i to the
     # plane of triangle i.
-    signed = normals @ points.T + equations[:, d:]  # (f, N)
     dist = np.abs(
-        signed[
-            np.arange(equations.shape[0])[:, None, None], simplices[neighbors]
-        ]
+        np.einsum("fx,fklx->fkl", normals, points[simplices[neighbors]])
+        + equations[:, d, None, None]
     )
     coplanar = np.all(dist <= tol, axis=2) & (
         np.einsum("fx,fkx->fk", normals, normals[neighbors]) > 0.0
     )
-    labels = np.arange(equations.shape[0])
+    labels = np.arange(f)
     if np.any(coplanar):
         # Min-label propagation = connected components of the relation.
         candidates = np.where(coplanar, neighbors, labels[:, None])
@@ -296,25 +349,110 @@ def _merge_triangles(
             if np.array_equal(relabel, labels):
                 break
             labels = relabel
-        _, group = np.unique(labels, return_inverse=True)
+        first, group = np.unique(labels, return_inverse=True)
         group = group.reshape(-1)
-        merged = np.zeros((group.max() + 1, d))
+        merged = np.zeros((first.size, d))
         for axis in range(d):
             merged[:, axis] = np.bincount(group, weights=normals[:, axis])
         merged /= np.linalg.norm(merged, axis=1)[:, None]
     else:
+        first = group = labels
         merged = normals
-    hull_index = hull.vertices
-    local = points[hull_index]
-    heights = local @ merged.T  # (n, f)
-    top = heights.max(axis=0)
-    extreme = (heights >= top - tol).sum(axis=1) >= d
+    g = merged.shape[0]
+    hull_index = hull.vertices  # sorted
+    is_vertex = np.zeros(count, dtype=bool)
+    is_vertex[hull_index] = True
+    keys = _triangle_keys(simplices) if count < _KEY_BASE else None
+    top = np.empty(g)
+    top_point = np.empty(g, dtype=np.int64)
+    redo = np.ones(g, dtype=bool)
+    pairs_facet: list[np.ndarray] = []
+    pairs_point: list[np.ndarray] = []
+    if (
+        state is not None
+        and keys is not None
+        and state.tol == tol
+        and state.is_vertex.size <= count
+        and state.keys.size
+    ):
+        # Facets with the same normal as before (found through their first
+        # triangle) keep their top unless it left or a new vertex passes.
+        order = np.argsort(state.keys)
+        sorted_keys = state.keys[order]
+        pos = np.minimum(
+            np.searchsorted(sorted_keys, keys[first]), sorted_keys.size - 1
+        )
+        found = sorted_keys[pos] == keys[first]
+        old = np.where(found, state.group[order[pos]], 0)
+        was_vertex = np.zeros(count, dtype=bool)
+        was_vertex[: state.is_vertex.size] = state.is_vertex
+        same = (
+            found
+            & np.all(merged == state.normals[old], axis=1)
+            & is_vertex[state.top_point[old]]
+        )
+        # An old facet inherited by two facets (a split) is redone.
+        _, inverse, reuse = np.unique(
+            np.where(same, old, -1), return_inverse=True, return_counts=True
+        )
+        same &= reuse[inverse.reshape(-1)] == 1
+        keep = np.flatnonzero(same)
+        source = old[keep]
+        top[keep] = state.top[source]
+        top_point[keep] = state.top_point[source]
+        fresh = np.flatnonzero(is_vertex & ~was_vertex)
+        fresh_heights = points[fresh] @ merged[keep].T  # (new, kept)
+        if fresh.size:
+            passed = np.any(fresh_heights > top[keep], axis=0)
+            same[keep[passed]] = False
+        redo = ~same
+        # Vertices on the reused facets: the old ones still on the hull,
+        # and the new ones within tol of the (unchanged) top.
+        renumber = np.full(state.top.size, -1)
+        renumber[source[same[keep]]] = keep[same[keep]]
+        facet = renumber[state.pair_facet]
+        alive = (facet >= 0) & is_vertex[state.pair_point]
+        pairs_facet.append(facet[alive])
+        pairs_point.append(state.pair_point[alive])
+        if fresh.size:
+            row, col = np.nonzero(
+                (fresh_heights >= top[keep] - tol) & same[keep]
+            )
+            pairs_facet.append(keep[col])
+            pairs_point.append(fresh[row])
+    index = np.flatnonzero(redo)
+    if index.size:
+        heights = points[hull_index] @ merged[index].T  # (n, redo)
+        best = np.argmax(heights, axis=0)
+        top[index] = heights[best, np.arange(index.size)]
+        top_point[index] = hull_index[best]
+        row, col = np.nonzero(heights >= top[index] - tol)
+        pairs_facet.append(index[col])
+        pairs_point.append(hull_index[row])
+    pair_facet = np.concatenate(pairs_facet)
+    pair_point = np.concatenate(pairs_point)
+    extreme = np.bincount(pair_point, minlength=count) >= d
+    vertex_index = np.flatnonzero(extreme)
+    new_state = None
+    if keys is not None:
+        new_state = _MergeState(
+            keys=keys,
+            group=group,
+            normals=merged,
+            top=top,
+            top_point=top_point,
+            pair_facet=pair_facet,
+            pair_point=pair_point,
+            is_vertex=is_vertex,
+            tol=tol,
+        )
     return _MergedHull(
         normals=merged,
         offsets=top + merged @ center,
-        vertices=local[extreme] + center,
-        vertex_index=hull_index[extreme],
+        vertices=points[vertex_index] + center,
+        vertex_index=vertex_index,
         volume=float(hull.volume),
+        state=new_state,
     )
 
 
@@ -595,8 +733,16 @@ def polyhedron_from_halfspaces(
         if isinstance(exn, _UnboundedError):
             raise
         logger.warning("qhull H->V failed (%s); trying cddlib", exn)
-    vertices = _cdd_halfspaces_to_vertices(normals, offsets)
-    result = polyhedron_from_vertices(vertices, tol=tol, flat_tol=tol)
+    try:
+        vertices = _cdd_halfspaces_to_vertices(normals, offsets)
+        result = polyhedron_from_vertices(vertices, tol=tol, flat_tol=tol)
+    except EmptyRegionError as exn:
+        # The set has an interior (Chebyshev ball or the given point), so
+        # an empty or flat answer is a numerical failure, not emptiness.
+        raise GeometryError(
+            f"cddlib H->V inconsistent with a set that has an interior: "
+            f"{exn}"
+        ) from exn
     _check_against_halfspaces(result, normals, offsets, tol)
     return result
 
@@ -773,7 +919,7 @@ def volume(P: Polyhedron) -> float:
 
 
 def intersection(
-    P1: Polyhedron, P2: Polyhedron, *, tol: float = DEFAULT_TOL
+    P1: Polyhedron, P2: Polyhedron, *, tol: float = HALFSPACE_TOL
 ) -> Polyhedron:
     """Intersection :math:`P_1 \\cap P_2` of two polytopes.
 
@@ -794,15 +940,16 @@ def intersection(
             "P2", P2.dimension, f"dimension must be {P1.dimension}"
         )
     return polyhedron_from_halfspaces(
-        np.vstack([P1.A, P2.A]),
-        np.concatenate([P1.b, P2.b]),
-        tol=tol,
-        interior_tol=tol,
+        np.vstack([P1.A, P2.A]), np.concatenate([P1.b, P2.b]), tol=tol
     )
 
 
 def symmetric_difference(
-    P1: Polyhedron, P2: Polyhedron, *, tol: float = DEFAULT_TOL
+    P1: Polyhedron,
+    P2: Polyhedron,
+    *,
+    tol: float = HALFSPACE_TOL,
+    interior_tol: float = DEFAULT_TOL,
 ) -> float:
     """Normalised symmetric difference, eq. (31) of the paper.
 
@@ -815,13 +962,31 @@ def symmetric_difference(
         P1: First polytope.
         P2: Second polytope, same dimension.
         tol: Incidence tolerance [m].
+        interior_tol: Chebyshev radius [m] of the intersection at or below
+            which it has no interior (then :math:`\delta = 1`).
 
     Returns:
         0 for identical polytopes, 1 for an intersection without interior.
+
+    Raises:
+        InvalidInputError: If the dimensions differ.
+        GeometryError: If the intersection cannot be computed reliably
+            (never reported as an empty intersection).
     """
+    if P1.dimension != P2.dimension:
+        raise InvalidInputError(
+            "P2", P2.dimension, f"dimension must be {P1.dimension}"
+        )
     total = P1.volume + P2.volume
+    A = np.vstack([P1.A, P2.A])
+    b = np.concatenate([P1.b, P2.b])
     try:
-        common = intersection(P1, P2, tol=tol).volume
-    except EmptyRegionError:
-        common = 0.0
+        center, radius = chebyshev_center(A, b)
+    except EmptyRegionError:  # the LP is infeasible: disjoint polytopes
+        return 1.0
+    if radius <= interior_tol:
+        return 1.0
+    common = polyhedron_from_halfspaces(
+        A, b, interior_point=center, tol=tol
+    ).volume
     return float(np.clip((total - 2.0 * common) / total, 0.0, 1.0))
