@@ -139,3 +139,21 @@ class NoEquilibriumError(EmptyRegionError):
         )
         extra = f": {detail}" if detail else ""
         super().__init__(f"the stance has no {what}{extra}")
+
+
+class TooFewSamplesError(EmptyRegionError):
+    """Too few robust samples to build their convex hull (validation).
+
+    Attributes:
+        n_robust: Number of robust samples.
+        n_samples: Number of samples drawn.
+    """
+
+    def __init__(self, n_robust: int, n_samples: int) -> None:
+        self.n_robust = int(n_robust)
+        self.n_samples = int(n_samples)
+        super().__init__(
+            f"only {self.n_robust} of {self.n_samples} samples are robust "
+            "and they span no volume; draw more samples or check that the "
+            "test G matches the region"
+        )

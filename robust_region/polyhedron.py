@@ -963,7 +963,7 @@ def symmetric_difference(
         P2: Second polytope, same dimension.
         tol: Incidence tolerance [m].
         interior_tol: Chebyshev radius [m] of the intersection at or below
-            which it has no interior (then :math:`\delta = 1`).
+            which it has no interior (then :math:`\\delta = 1`).
 
     Returns:
         0 for identical polytopes, 1 for an intersection without interior.
