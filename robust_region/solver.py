@@ -110,17 +110,16 @@ class ConicSolver:
     :meth:`solve` with a new ``q`` only updates the cost, which is what a
     recursive projection needs.
 
-    Clarabel's iterative refinement of the KKT solves is disabled by
-    default: on our small, scaled problems it changes support points by
-    less than 1e-8 m and costs 40 % of the solve time. Any status other
-    than ``Solved`` is retried once with refinement enabled before it is
-    reported, so the fast path never changes an outcome.
+    Clarabel's defaults are kept. Disabling its iterative refinement
+    (``iterative_refinement_enable=False``) makes our solves about 40 %
+    faster but leaves support points about 1e-8 m less accurate, which
+    was measured to break the geometry of thin regions: it is an option,
+    not the default.
 
     Args:
         problem: The conic data.
         almost_tol: Primal residual accepted for ``AlmostSolved`` [-].
-        **options: Clarabel settings (see :func:`make_settings`); passing
-            ``iterative_refinement_enable`` disables the fast path.
+        **options: Clarabel settings (see :func:`make_settings`).
     """
 
     def __init__(
@@ -135,14 +134,11 @@ class ConicSolver:
         self.calls = 0
         self.time = 0.0
         self._options = dict(options)
-        self._fast = "iterative_refinement_enable" not in options
         self._q = np.asarray(problem.q, dtype=float)
-        self._solver = self._build(self._fast)
+        self._solver = self._build()
 
-    def _build(self, fast: bool) -> Any:
-        options = dict(self._options)
-        if fast:
-            options["iterative_refinement_enable"] = False
+    def _build(self) -> Any:
+        options = self._options
         problem = self.problem
         P = sp.csc_matrix((problem.n_vars, problem.n_vars))
         try:
@@ -190,11 +186,6 @@ class ConicSolver:
             self._q = np.asarray(q, dtype=float)
             self._solver.update(q=self._q)
         solution = self._run(direction)
-        if solution.status != _STATUS.Solved and self._fast:
-            # Retry with iterative refinement before reporting anything.
-            self._fast = False
-            self._solver = self._build(False)
-            solution = self._run(direction)
         self.time += time.perf_counter() - start
         status = solution.status
         x = np.asarray(solution.x, dtype=float)
@@ -262,7 +253,7 @@ class SupportOracle:
 
     @property
     def calls(self) -> int:
-        """Number of SOCPs solved so far (retries included)."""
+        """Number of SOCPs solved so far."""
         return self.solver.calls
 
     @property
