@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from robust_region.examples import flat_feet_stance, paper_stance
 
@@ -24,3 +27,10 @@ def flat_feet():
 def rng():
     """A seeded random generator."""
     return np.random.default_rng(20180201)
+
+
+# Property tests are derandomized so that CI runs are reproducible; set
+# HYPOTHESIS_PROFILE=explore to search new examples during development.
+settings.register_profile("default", derandomize=True, deadline=None)
+settings.register_profile("explore", derandomize=False, deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))

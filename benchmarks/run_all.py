@@ -1,0 +1,361 @@
+"""Run every benchmark and paper-reproduction script, then write REPORT.md.
+
+``make paper`` runs ``python benchmarks/run_all.py``. Our scripts are
+imported and their ``main(quick)`` called; the scripts of other modules
+(``fig08_sampling``, ``fig12_morphing``, ``bench_kinematics``,
+``bench_posture``) are run as subprocesses, with ``--quick`` when they
+accept it, and reported as "not available" when absent.
+
+Options:
+    --quick: the reduced run (small point counts, few iterations).
+    --out DIR: write ``DIR/REPORT.md`` and the figures and JSON to
+        ``DIR/out/`` (default: ``benchmarks/``, the committed report).
+    --skip NAME ...: scripts not to run (e.g. in the tests).
+    --external-timeout S: wall-time cap of each external script [s].
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import subprocess
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parent
+if str(HERE) not in sys.path:
+    sys.path.insert(0, str(HERE))
+
+import common  # noqa: E402
+
+#: Our scripts, in run order.
+OWN = (
+    "bench_static",
+    "bench_robust",
+    "fig04_05_06_regions",
+    "bench_testing",
+    "fig13_14_robust2d",
+    "sec9_postures",
+)
+
+#: Scripts written by other modules, run as subprocesses.
+EXTERNAL = (
+    "fig08_sampling",
+    "fig12_morphing",
+    "bench_kinematics",
+    "bench_posture",
+)
+
+TITLES = {
+    "bench_static": "Static stability polygon (section VI, Fig. 6)",
+    "bench_robust": "Robust polyhedron: Fig. 7, Table I, prisms, Fig. 9",
+    "fig04_05_06_regions": "Figs. 4-6: regions of the paper's case",
+    "bench_testing": "Testing points (section VII-D, Fig. 10)",
+    "fig13_14_robust2d": "Robust 2D versus 3D (section VIII-C, Figs. 13-14)",
+    "sec9_postures": "Posture generation (section IX)",
+    "fig08_sampling": "Fig. 8: P versus sampling",
+    "fig12_morphing": "Fig. 12: morphing",
+    "bench_kinematics": "posegen kinematics timings",
+    "bench_posture": "posegen posture generator timings",
+}
+
+#: Why our numbers differ from the paper's, per script.
+NOTES = {
+    "bench_static": (
+        "The area agrees with the authors' code (0.29078 m^2) to the "
+        "requested 1e-3 gap. Times are for clarabel (the authors: CVXOPT "
+        "through stabilipy) on this machine; the polygon needs ~80 SOCPs "
+        "of ~0.3 ms each plus the Python geometry, so the 10 ms target is "
+        "missed by the SOCP count alone (see the split in the JSON)."
+    ),
+    "bench_robust": (
+        "G convention: `acc.lozenge(gm)` is g + (+-gm, 0, 0), "
+        "g + (0, +-gm, 0), the 4 vertices of the authors' code; the "
+        "text's g_i = [+-gm, +-gm, g] is `acc.square(gm)`, a set sqrt(2) "
+        "wider, so its P is smaller. With the lozenge the gap after 50 "
+        "iterations falls in the authors' 0.032-0.048 m^3 range (paper: "
+        "0.043 m^3). Our times are far below the paper's (compiled "
+        "clarabel instead of CVXOPT, vectorized incremental geometry) but "
+        "above the targets: the per-iteration geometry of "
+        "`RecursiveProjection3D` (qhull incremental hull + facet merging, "
+        "dense clipping incidence, consistency checks) grows with the "
+        "number of planes and dominates after ~100 iterations (see the "
+        "Fig. 7 split: 'hull'). Table I uses ball polytopes of radius "
+        "0.55 m/s^2 (regular for 4 and 6 vertices, Fibonacci otherwise) "
+        "and the bounds formulation at r = 0.1 m/s^2 (eq. 8 is so "
+        "conservative that P is empty from r ~ 0.4 on this stance); "
+        "timings are per 50 random directions with a warm solver. The "
+        "prism experiment compares the inner approximations (eq. 31) with "
+        "the recursive reference; the reference is capped in wall time "
+        "(its reached gap is in the JSON). Fig. 9: the paper fits "
+        "147/(0.7 n)^1.1; eq. (32) predicts a slope of -1 in 3D."
+    ),
+    "fig04_05_06_regions": (
+        "Same stance as the paper; volumes are inner approximations at the "
+        "stated gap. Fig. 5 reproduces the fast isotropic shrinking of the "
+        "bounds formulation."
+    ),
+    "bench_testing": (
+        "Incremental projection with random facet choice (VII-B), in "
+        "rounds of up to 16 SOCPs per qhull rebuild; the SOCP count is "
+        "comparable to the authors' ~860. The time is dominated by the "
+        "vectorized membership tests of the 10^6 points at every round, "
+        "not by the SOCPs."
+    ),
+    "fig13_14_robust2d": (
+        "Area error: slice of the 3D inner approximation at c_z = h versus "
+        "the robust polygon (eq. 35-36). Volume error: P versus the right "
+        "prism over the robust polygon spanning the CoM ball's diameter "
+        "(the paper's construction, dashed); dotted: that prism clipped "
+        "to the 3D static region (static prism ∩ CoM ball), which removes "
+        "the part of the error due only to the ball. The robust prism is "
+        "neither inside nor outside P, as the paper notes."
+    ),
+    "sec9_postures": (
+        "Scenarios from examples/talos_*.json (random contacts in the "
+        "paper; fixed here). The robust CoM should move away from the "
+        "static edges and lower."
+    ),
+}
+
+
+def run_own(name: str, quick: bool) -> dict[str, Any]:
+    """Import a script and call its ``main(quick)``; never raises."""
+    start = time.perf_counter()
+    try:
+        module = importlib.import_module(name)
+        result = module.main(quick=quick)
+        status = "ok"
+    except Exception:  # report the failure, keep running the others
+        result = {}
+        status = "failed:\n" + traceback.format_exc()
+    return {
+        "name": name,
+        "status": status,
+        "time_s": time.perf_counter() - start,
+        "result": result,
+    }
+
+
+def run_external(name: str, quick: bool, timeout: float) -> dict[str, Any]:
+    """Run another module's script as a subprocess; never raises."""
+    path = HERE / f"{name}.py"
+    entry: dict[str, Any] = {"name": name, "status": "not available"}
+    if not path.exists():
+        return entry
+    command = [sys.executable, str(path)]
+    if quick and "--quick" in path.read_text():
+        command.append("--quick")
+    start = time.perf_counter()
+    try:
+        completed = subprocess.run(
+            command,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+            check=False,
+            cwd=HERE.parent,
+            env=os.environ.copy(),
+        )
+    except subprocess.TimeoutExpired:
+        entry["status"] = f"timeout after {timeout:.0f} s"
+        return entry
+    entry["time_s"] = time.perf_counter() - start
+    entry["status"] = "ok" if completed.returncode == 0 else "failed"
+    entry["command"] = " ".join(Path(c).name for c in command)
+    entry["stdout"] = "\n".join(completed.stdout.splitlines()[-60:])
+    if completed.returncode != 0:
+        entry["stderr"] = "\n".join(completed.stderr.splitlines()[-30:])
+    return entry
+
+
+def _cell(value: Any, digits: int = 4) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    return str(value).replace("|", "/")
+
+
+def _verdict(value: bool | None) -> str:
+    return {True: "yes", False: "**no**", None: "-"}[value]
+
+
+def summary_table(rows: list[dict[str, Any]]) -> list[str]:
+    """Markdown table of comparison rows."""
+    lines = [
+        "| experiment | ours (wall) | ours (CPU) | unit | target "
+        "| meets (wall / CPU) | paper | authors' code | note |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        meets = (
+            f"{_verdict(r['meets_target'])} / "
+            f"{_verdict(r.get('meets_target_cpu'))}"
+            if r["target"] is not None
+            else "-"
+        )
+        lines.append(
+            f"| {r['experiment']} | {_cell(r['ours'])} "
+            f"| {_cell(r.get('cpu'))} | {r['unit']} | {_cell(r['target'])} "
+            f"| {meets} | {_cell(r['paper'])} | {_cell(r['authors'])} "
+            f"| {_cell(r['note'])} |"
+        )
+    return lines
+
+
+def write_report(
+    path: Path,
+    own: list[dict[str, Any]],
+    external: list[dict[str, Any]],
+    *,
+    quick: bool,
+    machine: dict[str, Any],
+    load_end: list[float],
+    total: float,
+) -> None:
+    """Write REPORT.md (figure paths relative to the report)."""
+    out = Path(os.environ[common.OUT_ENV])
+    relative = os.path.relpath(out, path.parent)
+    libs = ", ".join(f"{k} {v}" for k, v in machine["libraries"].items())
+    lines = [
+        "# Benchmarks and paper reproduction",
+        "",
+        "Audren & Kheddar, *3D robust stability polyhedron in "
+        "multi-contact*, T-RO 2018, reproduced with `robust_region` and "
+        "`posegen`. Generated by `python benchmarks/run_all.py"
+        f"{' --quick' if quick else ''}` (`make paper`).",
+        "",
+        f"- date: {machine['date']}",
+        f"- mode: {'quick (reduced)' if quick else 'full'}; total "
+        f"{total:.0f} s",
+        f"- CPU: {machine['cpu']}, {machine['cores']} cores; load average "
+        f"at start {machine['load_average']}, at end {load_end}",
+        f"- Python {machine['python']}, {machine['platform']}",
+        f"- libraries: {libs}",
+        "",
+        "Times are medians of several runs after a warm-up, on this "
+        "machine. *ours (wall)* is the wall-clock time; *ours (CPU)* the "
+        "process CPU time of the same runs. When the machine is shared "
+        "(load average above the core count), wall times are inflated by "
+        "the contention and the CPU time is the better estimate of an "
+        "unloaded run. The paper's numbers are from its text (Python + "
+        "CVXOPT, 2018 hardware); *authors' code* are the stabilipy "
+        "numbers measured for the targets.",
+        "",
+        "## Summary: ours vs paper vs authors' code vs target",
+        "",
+    ]
+    rows = [r for e in own for r in e["result"].get("rows", [])]
+    lines += summary_table(rows)
+    lines += ["", "## Scripts", ""]
+    for entry in own:
+        name = entry["name"]
+        lines += [f"### {TITLES.get(name, name)} (`{name}.py`)", ""]
+        status = entry["status"]
+        if status != "ok":
+            lines += ["Status: **failed**", "", "```", status, "```", ""]
+            continue
+        lines.append(f"Status: ok, {entry['time_s']:.1f} s.")
+        lines.append("")
+        if name in NOTES:
+            lines += [NOTES[name], ""]
+        rows = entry["result"].get("rows", [])
+        if rows:
+            lines += summary_table(rows) + [""]
+        if name == "sec9_postures":
+            for scenario in entry["result"].get("scenarios", []):
+                lines.append(
+                    f"**{scenario['scenario']}**: {scenario['status']}"
+                )
+                lines.append("")
+                if scenario.get("markdown"):
+                    lines += [scenario["markdown"].strip(), ""]
+    lines += ["## Scripts of the other modules", ""]
+    for entry in external:
+        name = entry["name"]
+        lines.append(f"### {TITLES.get(name, name)} (`{name}.py`)")
+        lines.append("")
+        status = entry["status"]
+        if status == "not available":
+            lines += [f"`benchmarks/{name}.py`: not available.", ""]
+            continue
+        took = entry.get("time_s")
+        lines.append(
+            f"Status: {status}"
+            + (f", {took:.1f} s" if took is not None else "")
+            + (f" (`{entry['command']}`)" if "command" in entry else "")
+            + "."
+        )
+        lines.append("")
+        for key in ("stdout", "stderr"):
+            if entry.get(key):
+                lines += [f"{key}:", "", "```", entry[key], "```", ""]
+    lines += ["## Figures", ""]
+    for png in sorted(out.glob("*.png")):
+        lines += [f"![{png.stem}]({relative}/{png.name})", ""]
+    path.write_text("\n".join(lines).rstrip() + "\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="reduced run")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=HERE,
+        help="folder of REPORT.md; figures and JSON go to OUT/out/",
+    )
+    parser.add_argument("--skip", nargs="*", default=[], help="scripts")
+    parser.add_argument(
+        "--external-timeout",
+        type=float,
+        default=None,
+        help="cap per external script [s] (default 120 quick, 300 full)",
+    )
+    args = parser.parse_args(argv)
+    report_dir = args.out.resolve()
+    os.environ[common.OUT_ENV] = str(report_dir / "out")
+    common.output_dir()
+    timeout = args.external_timeout or (120.0 if args.quick else 300.0)
+    machine = common.machine_info()
+    start = time.perf_counter()
+    own = []
+    for name in OWN:
+        if name in args.skip:
+            continue
+        print(f"--- {name}", flush=True)
+        own.append(run_own(name, args.quick))
+        print(f"    {own[-1]['status'].splitlines()[0]}", flush=True)
+    external = []
+    for name in EXTERNAL:
+        if name in args.skip:
+            continue
+        print(f"--- {name} (external)", flush=True)
+        external.append(run_external(name, args.quick, timeout))
+        print(f"    {external[-1]['status']}", flush=True)
+    total = time.perf_counter() - start
+    try:
+        load_end = list(os.getloadavg())
+    except OSError:
+        load_end = []
+    report = report_dir / "REPORT.md"
+    write_report(
+        report,
+        own,
+        external,
+        quick=args.quick,
+        machine=machine,
+        load_end=load_end,
+        total=total,
+    )
+    print(f"wrote {report} in {total:.0f} s")
+    return 0 if all(e["status"] == "ok" for e in own) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
