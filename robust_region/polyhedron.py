@@ -740,8 +740,7 @@ def polyhedron_from_halfspaces(
         # The set has an interior (Chebyshev ball or the given point), so
         # an empty or flat answer is a numerical failure, not emptiness.
         raise GeometryError(
-            f"cddlib H->V inconsistent with a set that has an interior: "
-            f"{exn}"
+            f"cddlib H->V inconsistent with a set that has an interior: {exn}"
         ) from exn
     _check_against_halfspaces(result, normals, offsets, tol)
     return result

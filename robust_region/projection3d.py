@@ -76,6 +76,7 @@ from .exceptions import EmptyRegionError, GeometryError, InvalidInputError
 from .polyhedron import (
     Polyhedron,
     _merge_triangles,
+    _MergeState,
     _thickness,
     polyhedron_from_halfspaces,
 )
@@ -88,6 +89,11 @@ __all__ = [
 ]
 
 logger = logging.getLogger(__name__)
+
+#: Steps between two full consistency checks of the clipped outer
+#: approximation (all points and vertices against all planes); the steps
+#: in between check what the clip changed.
+_FULL_CHECK_PERIOD = 32
 
 #: Support oracle: unit direction ``d`` (shape ``(3,)``) to a point of
 #: :math:`\arg\max_{c \in P} d^T c` [m]. Exceptions propagate.
@@ -128,13 +134,25 @@ class UncertaintyVolumes(NamedTuple):
 class _Outer:
     """Outer approximation: vertices, planes, incidence, triangulation.
 
-    ``incidence[v, j]`` is 1.0 when vertex ``v`` lies on plane ``j`` (else
-    0.0, stored as floats for BLAS products); it is
-    combinatorial (inherited through the clipping), not re-measured. The
-    triangulation is a fan of simplices from the vertex centroid to a fan
-    triangulation of each facet polygon (vertices sorted by angle), built
-    from the incidence without qhull. ``bases`` holds an orthonormal basis
-    of each plane, shape ``(m, d - 1, d)``, carried along with the planes.
+    ``planes[v]`` lists the planes (rows of ``normals``) that vertex ``v``
+    lies on, left-packed and padded with -1; it is combinatorial
+    (inherited through the clipping), not re-measured. ``bases`` holds an
+    orthonormal basis of each plane, shape ``(m, d - 1, d)``, carried
+    along with the planes.
+
+    The triangulation cones the boundary to ``apex``, a fixed point inside
+    (the mean of the support points when the approximation was built
+    from scratch; every later outer approximation contains those points,
+    hence the apex). Each facet polygon is fanned (vertices sorted by
+    angle, :func:`_facet_fans`); the boundary triangles are grouped by
+    facet (``tri_facet`` sorted, ``facet_start``) so that a clip only
+    re-triangulates the facets it touches and keeps the simplices and
+    volumes of the others.
+
+    ``fresh`` lists the vertices created (or given a plane) by the clip
+    that produced this approximation and ``new_plane`` the row of the new
+    plane (-1 if none): the consistency check of a clipped approximation
+    only needs those. ``None`` means built from scratch.
     """
 
     def __init__(
@@ -142,55 +160,117 @@ class _Outer:
         vertices: np.ndarray,
         normals: np.ndarray,
         offsets: np.ndarray,
-        incidence: np.ndarray,
+        planes: np.ndarray,
         bases: np.ndarray,
+        apex: np.ndarray,
+        triangles: np.ndarray,
+        tri_facet: np.ndarray,
+        simplex_volumes: np.ndarray,
+        fresh: np.ndarray | None = None,
+        new_plane: int = -1,
     ) -> None:
         self.vertices = vertices  # (k, d) [m]
         self.normals = normals  # (m, d) irredundant planes
         self.offsets = offsets  # (m,) [m]
-        self.incidence = incidence  # (k, m) 1.0 if vertex on plane, else 0
+        self.planes = planes  # (k, w) plane rows of each vertex, -1 pad
         self.bases = bases  # (m, d - 1, d)
-        center = vertices.mean(axis=0)
-        self.points = np.vstack([vertices, center])
-        boundary = _facet_fans(vertices, incidence, bases)
-        self.simplices = np.hstack(
-            [np.full((boundary.shape[0], 1), vertices.shape[0]), boundary]
+        self.apex = apex  # (d,) [m]
+        self.triangles = triangles  # (T, d) boundary simplices
+        self.tri_facet = tri_facet  # (T,) sorted facet of each
+        self.facet_start = np.concatenate(
+            [[0], np.cumsum(np.bincount(tri_facet, minlength=offsets.size))]
         )
-        self.simplex_volumes = _simplex_volumes(vertices[boundary] - center)
-        self.volume = float(self.simplex_volumes.sum())  # [m^3]
+        self.simplex_volumes = simplex_volumes  # (T,) cones to the apex
+        self.volume = float(simplex_volumes.sum())  # [m^3]
+        self.fresh = fresh
+        self.new_plane = new_plane
+
+    @classmethod
+    def build(
+        cls,
+        vertices: np.ndarray,
+        normals: np.ndarray,
+        offsets: np.ndarray,
+        incidence: np.ndarray,
+        apex: np.ndarray,
+    ) -> _Outer:
+        """From a boolean vertex/plane incidence matrix ``(k, m)``."""
+        vertex, facet = np.nonzero(incidence)  # grouped by vertex
+        count = incidence.sum(axis=1)
+        rank = np.arange(vertex.size) - _starts(count)[vertex]
+        planes = np.full(
+            (vertices.shape[0], max(int(count.max(initial=0)), 1)), -1
+        )
+        planes[vertex, rank] = facet
+        bases = _plane_basis(normals)
+        triangles, tri_facet = _facet_fans(vertices, vertex, facet, bases)
+        return cls(
+            vertices,
+            normals,
+            offsets,
+            planes,
+            bases,
+            apex,
+            triangles,
+            tri_facet,
+            _simplex_volumes(vertices[triangles] - apex),
+        )
+
+
+def _starts(count: np.ndarray) -> np.ndarray:
+    """Start of each group in a flat array, from the group sizes."""
+    return np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
 
 
 def _facet_fans(
-    vertices: np.ndarray, incidence: np.ndarray, bases: np.ndarray
-) -> np.ndarray:
-    """Triangulate the boundary of a polytope from its incidence.
+    vertices: np.ndarray,
+    vertex: np.ndarray,
+    facet: np.ndarray,
+    bases: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Triangulate facets of a polytope from vertex/facet incidence pairs.
 
     The vertices of each facet are sorted by angle around the facet centre
     in the plane basis (by abscissa along the edge in 2D) and fanned from
     the first one.
 
+    Args:
+        vertices: Vertices [m], shape ``(k, d)``.
+        vertex: Vertex of each incidence pair, shape ``(N,)``.
+        facet: Facet (plane row) of each pair, shape ``(N,)``.
+        bases: Plane bases, shape ``(m, d - 1, d)``.
+
     Returns:
-        Boundary simplices as vertex indices, shape ``(T, d)``.
+        ``(triangles, facet)``: boundary simplices as vertex indices,
+        shape ``(T, d)``, and their facet, shape ``(T,)``, sorted.
     """
     d = vertices.shape[1]
-    vertex, facet = np.nonzero(incidence)  # grouped below by the lexsort
-    count = np.bincount(facet, minlength=incidence.shape[1])
-    centers = (incidence.T @ vertices) / np.maximum(count, 1)[:, None]
-    rel = vertices[vertex] - centers[facet]
+    ids, local, count = np.unique(
+        facet, return_inverse=True, return_counts=True
+    )
+    local = local.reshape(-1)
+    points = vertices[vertex]
+    centers = np.empty((ids.size, d))
+    for axis in range(d):
+        centers[:, axis] = np.bincount(local, weights=points[:, axis])
+    centers /= np.maximum(count, 1)[:, None]
+    rel = points - centers[local]
     coords = np.einsum("ij,ikj->ik", rel, bases[facet])  # (N, d - 1)
     key = coords[:, 0] if d == 2 else np.arctan2(coords[:, 1], coords[:, 0])
-    order = np.lexsort((key, facet))
-    facet, vertex = facet[order], vertex[order]
-    start = np.concatenate([[0], np.cumsum(count)[:-1]])
-    rank = np.arange(facet.size) - start[facet]
+    order = np.lexsort((key, local))
+    local, vertex = local[order], vertex[order]
+    start = _starts(count)
+    rank = np.arange(local.size) - start[local]
     if d == 2:
-        index = np.flatnonzero(rank < count[facet] - 1)
-        return np.stack([vertex[index], vertex[index + 1]], axis=1)
-    index = np.flatnonzero((rank >= 1) & (rank < count[facet] - 1))
-    return np.stack(
-        [vertex[start[facet[index]]], vertex[index], vertex[index + 1]],
-        axis=1,
-    )
+        index = np.flatnonzero(rank < count[local] - 1)
+        triangles = np.stack([vertex[index], vertex[index + 1]], axis=1)
+    else:
+        index = np.flatnonzero((rank >= 1) & (rank < count[local] - 1))
+        triangles = np.stack(
+            [vertex[start[local[index]]], vertex[index], vertex[index + 1]],
+            axis=1,
+        )
+    return triangles, ids[local[index]]
 
 
 def _plane_basis(normals: np.ndarray) -> np.ndarray:
@@ -246,7 +326,10 @@ def _cut_outer(
     counts as on it); the new ones are the intersections of the plane with
     the edges from a vertex inside to a vertex beyond. In 2D and 3D two
     vertices of a polytope are the ends of an edge iff they share
-    ``d - 1`` supporting planes.
+    ``d - 1`` supporting planes; only the planes of the vertices beyond
+    (the touched facets) can be shared with one of them, so the edges are
+    found among the vertices on those planes. Only the touched facets and
+    the new one are re-triangulated.
 
     Returns:
         ``(clipped, removed)`` where ``removed`` holds the vertices [m] of
@@ -254,10 +337,12 @@ def _cut_outer(
         or ``None`` if no vertex is more than ``eps`` beyond the plane.
 
     Raises:
-        GeometryError: If no vertex is inside (the plane would empty it).
+        GeometryError: If no vertex is inside (the plane would empty it),
+            or the incidence is inconsistent.
     """
     d = outer.vertices.shape[1]
-    s = outer.vertices @ normal - offset
+    V, W = outer.vertices, outer.planes
+    s = V @ normal - offset
     beyond = s > eps
     if not np.any(beyond):
         return None
@@ -267,30 +352,106 @@ def _cut_outer(
         raise GeometryError(
             "the new plane leaves no interior in the outer approximation"
         )
-    V, inc = outer.vertices, outer.incidence
-    m = inc.shape[1]
-    inner_index = np.flatnonzero(inside)
+    m = outer.offsets.shape[0]
     outer_index = np.flatnonzero(beyond)
-    kept_index = np.flatnonzero(~beyond)
+    touched = np.unique(W[outer_index])
+    touched = touched[touched >= 0]
+    # Column of each touched plane; the last entry maps the -1 padding.
+    column = np.full(m + 1, -1)
+    column[touched] = np.arange(touched.size)
+    LW = column[W]  # (k, w)
+    candidate = np.flatnonzero(inside & np.any(LW >= 0, axis=1))
+
+    def member(rows: np.ndarray) -> np.ndarray:
+        matrix = np.zeros((rows.size, touched.size))
+        local = LW[rows]
+        r, c = np.nonzero(local >= 0)
+        matrix[r, local[r, c]] = 1.0
+        return matrix
+
+    inner_planes = member(candidate)
+    outer_planes = member(outer_index)
     # Shared-plane counts: exact small integers from a BLAS product.
-    shared = inc[inner_index] @ inc[outer_index].T
+    shared = inner_planes @ outer_planes.T
     a, c = np.nonzero(shared > d - 1.5)
-    ia, ib = inner_index[a], outer_index[c]
+    ia, ib = candidate[a], outer_index[c]
     si, sb = s[ia], s[ib]
     crossing = V[ia] + (si / (si - sb))[:, None] * (V[ib] - V[ia])
-    count = kept_index.size
-    incidence = np.empty((count + a.size, m + 1))
-    incidence[:count, :m] = inc[kept_index]
-    incidence[count:, :m] = inc[ia] * inc[ib]
-    incidence[:count, m] = on[kept_index]
-    incidence[count:, m] = 1.0
-    facet = incidence.sum(axis=0) > d - 0.5  # drop planes on faces < d-1
+    kept_index = np.flatnonzero(~beyond)
+    nk, nc = kept_index.size, a.size
+    # Planes of the new vertices: the kept ones keep theirs (plus the new
+    # plane m if on it), a crossing has those common to its edge ends.
+    common_row, common_col = np.nonzero(inner_planes[a] * outer_planes[c])
+    common = np.bincount(common_row, minlength=nc)
+    kept_planes = W[kept_index]
+    degree = (kept_planes >= 0).sum(axis=1)
+    on_kept = on[kept_index]
+    width = max(
+        int((degree + on_kept).max(initial=0)),
+        int(common.max(initial=0)) + 1,
+    )
+    planes = np.full((nk + nc, width), -1)
+    span = min(width, W.shape[1])
+    planes[:nk, :span] = kept_planes[:, :span]
+    row = np.flatnonzero(on_kept)
+    planes[row, degree[row]] = m
+    planes[
+        nk + common_row,
+        np.arange(common_row.size) - _starts(common)[common_row],
+    ] = touched[common_col]
+    planes[nk + np.arange(nc), common] = m
+    # Drop planes on faces of dimension < d - 1 (fewer than d vertices).
+    keep = np.bincount(planes[planes >= 0], minlength=m + 1) >= d
+    renumber = np.full(m + 2, -1)  # the last entry maps the -1 padding
+    renumber[: m + 1][keep] = np.arange(int(keep.sum()))
+    normals = np.vstack([outer.normals, normal])
+    offsets = np.append(outer.offsets, offset)
+    bases = np.vstack([outer.bases, _plane_basis(normal[None])])
+    if not np.all(keep):
+        planes = renumber[planes]
+        planes = -np.sort(-planes, axis=1)  # left-pack again
+        planes = planes[:, : max(int((planes >= 0).sum(axis=1).max()), 1)]
+        normals, offsets, bases = normals[keep], offsets[keep], bases[keep]
+    vertices = np.vstack([V[kept_index], crossing])
+    # Triangulation: keep the facets not touched, redo the others.
+    is_touched = np.zeros(m, dtype=bool)
+    is_touched[touched] = True
+    kept_tri = np.flatnonzero(~is_touched[outer.tri_facet])
+    renumber_vertex = np.full(V.shape[0], -1)
+    renumber_vertex[kept_index] = np.arange(nk)
+    old_triangles = renumber_vertex[outer.triangles[kept_tri]]
+    old_facets = renumber[outer.tri_facet[kept_tri]]
+    if np.any(old_triangles < 0) or np.any(old_facets < 0):
+        raise GeometryError(
+            "inconsistent outer incidence: a facet not touched by the cut "
+            "has a vertex beyond it"
+        )
+    redo = np.zeros(offsets.size + 1, dtype=bool)  # last: the padding
+    redo[renumber[np.append(touched, m)]] = True
+    redo[-1] = False
+    pair_vertex, slot = np.nonzero(redo[planes])
+    new_triangles, new_facets = _facet_fans(
+        vertices, pair_vertex, planes[pair_vertex, slot], bases
+    )
+    tri_facet = np.concatenate([old_facets, new_facets])
+    order = np.argsort(tri_facet, kind="stable")
     clipped = _Outer(
-        np.vstack([V[kept_index], crossing]),
-        np.vstack([outer.normals, normal])[facet],
-        np.append(outer.offsets, offset)[facet],
-        incidence[:, facet],
-        np.vstack([outer.bases, _plane_basis(normal[None])])[facet],
+        vertices,
+        normals,
+        offsets,
+        planes,
+        bases,
+        outer.apex,
+        np.vstack([old_triangles, new_triangles])[order],
+        tri_facet[order],
+        np.concatenate(
+            [
+                outer.simplex_volumes[kept_tri],
+                _simplex_volumes(vertices[new_triangles] - outer.apex),
+            ]
+        )[order],
+        fresh=np.concatenate([row, nk + np.arange(nc)]),
+        new_plane=int(renumber[m]),
     )
     removed = np.vstack([V[~inside], crossing])
     return clipped, removed
@@ -304,7 +465,9 @@ def _cap_volumes(
     For each plane ``j``, :math:`\\nu_j = P_\\text{outer} \\cap
     \\{n_j^T x \\ge o_j\\}`.
 
-    Each fan simplex of the outer triangulation is cut analytically. With
+    Each simplex of the outer triangulation with a vertex beyond the plane
+    is cut analytically; they are found as the simplices of the facets of
+    the vertices beyond (all of them if the apex is beyond). With
     :math:`s_i = n^T v_i - o` at its vertices sorted decreasingly, ``k``
     of them beyond (:math:`s_i > \\text{eps}`, the others clamped to
     :math:`\\le 0`) and :math:`t_{ij} = s_i / (s_i - s_j) \\in [0, 1]` the
@@ -332,18 +495,40 @@ def _cap_volumes(
         Volumes, shape ``(q,)``; exactly 0 when no vertex is beyond.
     """
     q = offsets.shape[0]
+    volumes = np.zeros(q)
     if q == 0:
-        return np.zeros(0)
+        return volumes
     d = normals.shape[1]
-    heights = outer.points @ normals.T - offsets  # (k + 1, q)
-    H = heights[outer.simplices]  # (T, d + 1, q)
-    count = (H > eps).sum(axis=1)  # (T, q) vertices beyond
-    volumes = outer.simplex_volumes @ (count == d + 1)
-    simplex, plane = np.nonzero((count > 0) & (count <= d))
+    m = outer.offsets.shape[0]
+    heights = outer.vertices @ normals.T - offsets  # (k, q)
+    apex = outer.apex @ normals.T - offsets  # (q,)
+    vertex, plane = np.nonzero(heights > eps)
+    facets = outer.planes[vertex]  # (P, w)
+    valid = facets >= 0
+    codes = [(plane[:, None] * m + facets)[valid]]
+    whole = np.flatnonzero(apex > eps)
+    if whole.size:
+        codes.append((whole[:, None] * m + np.arange(m)).reshape(-1))
+    code = np.unique(np.concatenate(codes))
+    if code.size == 0:
+        return volumes
+    plane, facet = code // m, code % m
+    low = outer.facet_start[facet]
+    size = outer.facet_start[facet + 1] - low
+    shift = np.repeat(low - _starts(size), size)
+    simplex = np.arange(shift.size) + shift
+    plane = np.repeat(plane, size)
+    H = np.empty((simplex.size, d + 1))
+    H[:, 0] = apex[plane]
+    H[:, 1:] = heights[outer.triangles[simplex], plane[:, None]]
+    count = (H > eps).sum(axis=1)
+    full = count == d + 1
+    np.add.at(volumes, plane[full], outer.simplex_volumes[simplex[full]])
+    part = (count > 0) & ~full
+    simplex, plane, k = simplex[part], plane[part], count[part]
     if simplex.size == 0:
         return volumes
-    S = -np.sort(-H[simplex, :, plane], axis=1)  # (K, d + 1) decreasing
-    k = count[simplex, plane]
+    S = -np.sort(-H[part], axis=1)  # (K, d + 1) decreasing
     S = np.where(S > eps, S, np.minimum(S, 0.0))
     fraction = np.zeros(k.size)
 
@@ -464,6 +649,7 @@ class RecursiveProjection3D:
             self._query(self._unit(direction, "init_directions"))
         self._ensure_full_dimension()
         self._inner_hull: ConvexHull | None = None
+        self._merge_state: _MergeState | None = None
         self._inner_cache: Polyhedron | None = None
         self._outer_cache: Polyhedron | None = None
         self._nu_volumes = np.zeros(0)
@@ -623,7 +809,11 @@ class RecursiveProjection3D:
                     self._outer, unit, offset, self.coplanar_tol
                 )
                 if result is not None:
-                    self._check_outer(result[0], old_volume)
+                    self._check_outer(
+                        result[0],
+                        old_volume,
+                        full=self.iterations % _FULL_CHECK_PERIOD == 0,
+                    )
                     self._outer, removed = result
             except GeometryError as exn:
                 logger.warning(
@@ -838,8 +1028,12 @@ class RecursiveProjection3D:
         except QhullError:
             self._center = points.mean(axis=0)
             hull = ConvexHull(points - self._center, incremental=True)
+            self._merge_state = None
         self._inner_hull = hull
-        merged = _merge_triangles(hull, self._center, self.coplanar_tol)
+        merged = _merge_triangles(
+            hull, self._center, self.coplanar_tol, self._merge_state
+        )
+        self._merge_state = merged.state
         self._facet_normals = merged.normals
         self._facet_offsets = merged.offsets
         self._inner_vertices = merged.vertices
@@ -912,12 +1106,12 @@ class RecursiveProjection3D:
         vertices = poly.vertices
         incidence = np.abs(vertices @ normals.T - offsets) <= self.coplanar_tol
         facet = incidence.sum(axis=0) >= self._d
-        outer = _Outer(
+        outer = _Outer.build(
             vertices,
             normals[facet],
             offsets[facet],
-            incidence[:, facet].astype(float),
-            _plane_basis(normals[facet]),
+            incidence[:, facet],
+            self._pts.mean(axis=0),
         )
         # The facet fans rely on the incidence: cross-check with qhull.
         if not abs(outer.volume - poly.volume) <= (
@@ -930,29 +1124,60 @@ class RecursiveProjection3D:
         self._check_outer(outer, np.inf)
         return outer
 
-    def _check_outer(self, outer: _Outer, old_volume: float) -> None:
+    def _check_outer(
+        self, outer: _Outer, old_volume: float, full: bool = True
+    ) -> None:
         """Check an outer approximation against the known facts.
 
         All support points are inside, every vertex satisfies every plane
         and lies on the planes its incidence says (within ``support_tol``),
         and the volume did not grow (within ``volume_rtol``).
 
+        Unless ``full``, ``outer`` is the clip of an approximation that
+        passed, and only what the clip changed is checked against all
+        planes: the new support point, the new vertices (``outer.fresh``),
+        and everything against the new plane. The incidence of every
+        vertex is checked either way (linear).
+
         Raises:
             GeometryError: On the first failed check.
         """
-        excess = float(np.max(self._pts @ outer.normals.T - outer.offsets))
+        normals, offsets = outer.normals, outer.offsets
+        vertices = outer.vertices
+        if full or outer.fresh is None:
+            excess = float(np.max(self._pts @ normals.T - offsets))
+            violation = float(np.max(vertices @ normals.T - offsets))
+        else:
+            excess = float(np.max(self._pts[-1] @ normals.T - offsets))
+            violation = float(
+                np.max(vertices[outer.fresh] @ normals.T - offsets, initial=0)
+            )
+            new = outer.new_plane
+            if new >= 0:
+                excess = max(
+                    excess,
+                    float(np.max(self._pts @ normals[new] - offsets[new])),
+                )
+                violation = max(
+                    violation,
+                    float(np.max(vertices @ normals[new] - offsets[new])),
+                )
         if excess > self.support_tol:
             raise GeometryError(
                 f"a support point is {excess:.3g} m outside the outer "
                 "approximation"
             )
-        residual = outer.vertices @ outer.normals.T - outer.offsets
-        violation = float(np.max(residual))
         if violation > self.support_tol:
             raise GeometryError(
                 f"an outer vertex violates a plane by {violation:.3g} m"
             )
-        drift = float(np.max(np.abs(residual) * outer.incidence))
+        planes = outer.planes
+        on = planes >= 0
+        residual = (
+            np.einsum("kx,kwx->kw", vertices, normals[planes])
+            - offsets[planes]
+        )
+        drift = float(np.max(np.abs(residual[on]), initial=0.0))
         if drift > self.support_tol:
             raise GeometryError(
                 f"an outer vertex is {drift:.3g} m off a plane it is on"

@@ -12,6 +12,7 @@ status raises :class:`~robust_region.exceptions.SolverError`.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -111,10 +112,12 @@ class ConicSolver:
     recursive projection needs.
 
     Clarabel's defaults are kept. Disabling its iterative refinement
-    (``iterative_refinement_enable=False``) makes our solves about 40 %
+    (``iterative_refinement_enable=False``) makes our solves 30-40 %
     faster but leaves support points about 1e-8 m less accurate, which
-    was measured to break the geometry of thin regions: it is an option,
-    not the default.
+    was measured to break the 3D geometry of thin regions; it is used for
+    2D projections only (:func:`polygon_solver_options`). With it
+    disabled, any status other than ``Solved`` is retried once with
+    refinement before it is reported.
 
     Args:
         problem: The conic data.
@@ -186,6 +189,14 @@ class ConicSolver:
             self._q = np.asarray(q, dtype=float)
             self._solver.update(q=self._q)
         solution = self._run(direction)
+        if solution.status != _STATUS.Solved and not self._options.get(
+            "iterative_refinement_enable", True
+        ):
+            # Fast settings only ever decide a Solved outcome: anything
+            # else is retried with clarabel's iterative refinement.
+            self._options["iterative_refinement_enable"] = True
+            self._solver = self._build()
+            solution = self._run(direction)
         self.time += time.perf_counter() - start
         status = solution.status
         x = np.asarray(solution.x, dtype=float)
@@ -218,6 +229,27 @@ class ConicSolver:
             iterations=int(solution.iterations),
             solve_time=float(solution.solve_time),
         )
+
+
+def polygon_solver_options(options: Mapping[str, Any]) -> dict[str, Any]:
+    """Clarabel settings for the support queries of 2D projections.
+
+    Clarabel's iterative refinement is disabled unless the caller sets it:
+    on the small polygon problems it moves support points by less than
+    1e-8 m (measured on the paper's case over 200 directions) and costs
+    about 30 % of the solve time; the 2D recursive projection tolerates
+    such errors (offsets are never below a known point). The 3D engine is
+    more sensitive on thin regions and keeps clarabel's defaults.
+
+    Args:
+        options: The caller's settings.
+
+    Returns:
+        The settings to use.
+    """
+    out = dict(options)
+    out.setdefault("iterative_refinement_enable", False)
+    return out
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ from .feasibility import is_in_equilibrium
 from .projection2d import RecursiveProjection2D
 from .region import as_acceleration_set
 from .socp import build_support_problem
-from .solver import SupportOracle
+from .solver import SupportOracle, polygon_solver_options
 from .stance import Stance
 
 #: Default slack [m] with which a point is outside the outer approximation.
@@ -194,7 +194,9 @@ def _prisms(
     oracles, engines = [], []
     for g, axis in zip(G.accelerations, axes):
         problem = build_support_problem(stance, g[None, :], prism_axis=axis)
-        oracle = SupportOracle(problem, **solver_options)
+        oracle = SupportOracle(
+            problem, **polygon_solver_options(solver_options)
+        )
         oracles.append(oracle)
         try:
             engines.append(RecursiveProjection2D(oracle))
