@@ -11,7 +11,7 @@ import pytest
 from posegen.compare import compare_scenario
 from posegen.exceptions import PostureSolveError
 from posegen.problem import ContactTarget, build_posture_problem
-from posegen.scenario import load_scenario
+from posegen.scenario import load_scenario, parse_scenario
 from posegen.solve import solve_posture
 from robots import check_collisions, load_robot
 from robust_region.contacts import Contact
@@ -22,12 +22,64 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 NAMES = ("talos_feet", "talos_feet_hand", "talos_foot_hand")
 
 
+#: Scenarios on the other catalog robots, with other placements.
+OTHER_ROBOTS = {
+    "g1_step_yawed": {
+        "robot": "g1",
+        "contacts": [
+            {
+                "surface": "left_foot",
+                "position": [0.0, 0.12, 0.0],
+                "rpy": [0, 0, 0],
+                "friction": 0.7,
+            },
+            {
+                "surface": "right_foot",
+                "position": [0.15, -0.12, 0.05],
+                "rpy": [0, 0, 0.2],
+                "friction": 0.7,
+            },
+        ],
+        "robust": {"lozenge": 2.0},
+        "collisions": True,
+    },
+    "romeo_feet_hand": {
+        "robot": "romeo",
+        "contacts": [
+            {
+                "surface": "left_foot",
+                "position": [0.0, 0.1, 0.0],
+                "rpy": [0, 0, 0],
+                "friction": 0.7,
+            },
+            {
+                "surface": "right_foot",
+                "position": [0.1, -0.1, 0.0],
+                "rpy": [0, 0, 0],
+                "friction": 0.7,
+            },
+            {
+                "surface": "right_hand",
+                "position": [0.45, -0.3, 0.9],
+                "rpy": [0, -1.5708, 0],
+                "friction": 0.5,
+            },
+        ],
+        "robust": {"lozenge": 3.0},
+        "collisions": False,
+    },
+}
+
+
 @pytest.fixture(scope="module")
 def comparisons():
-    return {
+    out = {
         name: compare_scenario(load_scenario(EXAMPLES / f"{name}.json"))
         for name in NAMES
     }
+    for name, data in OTHER_ROBOTS.items():
+        out[name] = compare_scenario(parse_scenario(data, name=name))
+    return out
 
 
 def _postures(comparisons):
