@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Sequence
-from typing import Any
+
+from robust_region.exceptions import InvalidInputError as _RegionInputError
 
 
 class PosegenError(Exception):
@@ -65,23 +66,18 @@ class UnknownFrameError(PosegenError, KeyError):
         return str(self.args[0])
 
 
-class InvalidInputError(PosegenError, ValueError):
+class InvalidInputError(PosegenError, _RegionInputError):
     """A user-supplied value is malformed (wrong shape, out of range...).
+
+    The same error as :class:`robust_region.exceptions.InvalidInputError`
+    (it is caught by either package's handlers), rooted in
+    :class:`PosegenError`.
 
     Attributes:
         field: Name of the offending argument (e.g. ``"forces"``).
         value: The offending value.
         reason: What is wrong with it.
     """
-
-    def __init__(self, field: str, value: Any, reason: str) -> None:
-        self.field = field
-        self.value = value
-        self.reason = reason
-        text = repr(value)
-        if len(text) > 80:
-            text = text[:77] + "..."
-        super().__init__(f"{field}: {reason} (got {text})")
 
 
 def _listing(names: Sequence[str], limit: int = 20) -> str:

@@ -34,7 +34,7 @@ from ._validation import as_matrix, as_vector
 from .accelerations import AccelerationSet, sphere_points
 from .equilibrium import contact_matrix, gravity_matrix, gravity_wrench
 from .exceptions import InfeasibleError, InvalidInputError
-from .socp import NONNEG, SOC, ZERO, ConicProblem, _friction_block, _Rows
+from .socp import NONNEG, ZERO, ConicProblem, _Rows
 from .solver import ConicSolver
 from .stance import Stance
 
@@ -112,15 +112,8 @@ def build_margin_problem(
     rows.add(NONNEG, [(s, -np.ones((1, 1)))], np.zeros(1))  # s >= 0
     rows.add(NONNEG, [(s, np.ones((1, 1)))], np.array([cap]))  # s <= cap
     if stance.force_limit is not None:
-        limit = stance.force_limit / w
-        eye = np.eye(3 * n)
-        for k in range(K):
-            rows.add(NONNEG, [(3 * n * k, eye)], np.full(3 * n, limit))
-            rows.add(NONNEG, [(3 * n * k, -eye)], np.full(3 * n, limit))
-    cone_rows = _friction_block(stance)
-    for k in range(K):
-        for i in range(n):
-            rows.add(SOC, [(3 * n * k + 3 * i, -cone_rows[i])], np.zeros(3))
+        rows.add_force_limits(stance, 0, K)
+    rows.add_friction_cones(stance, 0, K)
     q = np.zeros(n_vars)
     q[s] = -1.0
     return rows.build(q)

@@ -156,6 +156,70 @@ class _Rows:
             self.cones.append((kind, height))
         self.count += height
 
+    def add_force_limits(
+        self,
+        stance: Stance,
+        start: int,
+        K: int,
+        *,
+        slack: tuple[int, float] | None = None,
+    ) -> None:
+        """Rows :math:`|\\varphi_{k,ij}| \\le F_{max} / s_f` for each set k.
+
+        Args:
+            stance: The stance (its ``force_limit`` must be set).
+            start: Column of the first force variable.
+            K: Number of force sets, stored one after the other.
+            slack: ``(column, c)`` to tighten every bound by
+                :math:`c (1 + x_{column})` (bounds formulation).
+        """
+        assert stance.force_limit is not None
+        size = 3 * len(stance.contacts)
+        limit = stance.force_limit / stance.weight
+        eye = np.eye(size)
+        for k in range(K):
+            col = start + size * k
+            rhs = np.full(size, limit)
+            extra = []
+            if slack is not None:
+                extra = [(slack[0], np.full((size, 1), slack[1]))]
+                rhs = rhs - slack[1]
+            self.add(NONNEG, [(col, eye), *extra], rhs)
+            self.add(NONNEG, [(col, -eye), *extra], rhs)
+
+    def add_friction_cones(
+        self,
+        stance: Stance,
+        start: int,
+        K: int,
+        *,
+        slack: tuple[int, np.ndarray] | None = None,
+        offsets: np.ndarray | None = None,
+    ) -> None:
+        """Cones :math:`\\|T_i^T \\varphi\\| \\le \\mu_i n_i^T \\varphi - e_i`.
+
+        Args:
+            stance: The stance.
+            start: Column of the first force variable.
+            K: Number of force sets.
+            slack: ``(column, c)``: subtract :math:`c_i x_{column}` from
+                the cone's axis for contact i (one value per contact).
+            offsets: :math:`e_i` per contact (default 0).
+        """
+        n = len(stance.contacts)
+        cone_rows = _friction_block(stance)
+        for k in range(K):
+            for i in range(n):
+                blocks = [(start + 3 * n * k + 3 * i, -cone_rows[i])]
+                if slack is not None:
+                    column = np.zeros((3, 1))
+                    column[0, 0] = slack[1][i]
+                    blocks.append((slack[0], column))
+                rhs = np.zeros(3)
+                if offsets is not None:
+                    rhs[0] = -offsets[i]
+                self.add(SOC, blocks, rhs)
+
     def build(self, q: np.ndarray) -> ConicProblem:
         A = sp.csc_matrix(
             (
@@ -326,33 +390,20 @@ def build_support_problem(
         sigma_ba = float(np.linalg.norm(B @ A1_pinv, 2))
         weight_r = stance.mass * bounds_radius / scale  # m r / s [s^-0]
     if stance.force_limit is not None:
-        limit = stance.force_limit / scale
-        eye = np.eye(3 * n)
-        for k in range(K):
-            col = dim + 3 * n * k
-            blocks_pos = [(col, eye)]
-            blocks_neg = [(col, -eye)]
-            rhs = np.full(3 * n, limit)
-            if use_xi:
-                shrink = sigma_a * weight_r
-                blocks_pos.append((xi, np.full((3 * n, 1), shrink)))
-                blocks_neg.append((xi, np.full((3 * n, 1), shrink)))
-                rhs = rhs - shrink
-            rows.add(NONNEG, blocks_pos, rhs)
-            rows.add(NONNEG, blocks_neg, rhs)
-
-    cone_rows = _friction_block(stance)
-    for k in range(K):
-        for i, c in enumerate(stance.contacts):
-            col = dim + 3 * n * k + 3 * i
-            blocks = [(col, -cone_rows[i])]
-            rhs = np.zeros(3)
-            if use_xi:
-                kappa = weight_r * (sigma_ba + c.friction * sigma_a)
-                # s0 = mu n.phi - kappa (1 + xi) >= ||T^T phi||
-                blocks.append((xi, np.array([[kappa], [0.0], [0.0]])))
-                rhs = np.array([-kappa, 0.0, 0.0])
-            rows.add(SOC, blocks, rhs)
+        rows.add_force_limits(
+            stance,
+            dim,
+            K,
+            slack=(xi, sigma_a * weight_r) if use_xi else None,
+        )
+    if use_xi:
+        # s0 = mu n.phi - kappa (1 + xi) >= ||T^T phi||
+        kappa = weight_r * (sigma_ba + stance.frictions * sigma_a)
+        rows.add_friction_cones(
+            stance, dim, K, slack=(xi, kappa), offsets=kappa
+        )
+    else:
+        rows.add_friction_cones(stance, dim, K)
 
     if use_xi:
         # ||c|| <= xi with c = c_off + L z.
@@ -457,20 +508,8 @@ def build_feasibility_problem(
         )
     rows.add(NONNEG, [(t, np.ones((1, 1)))], np.ones(1))
     if stance.force_limit is not None:
-        limit = stance.force_limit / scale
-        eye = np.eye(3 * n)
-        for k in range(K):
-            rows.add(NONNEG, [(3 * n * k, eye)], np.full(3 * n, limit))
-            rows.add(NONNEG, [(3 * n * k, -eye)], np.full(3 * n, limit))
-    cone_rows = _friction_block(stance)
-    t_col = np.array([[1.0], [0.0], [0.0]])
-    for k in range(K):
-        for i in range(n):
-            rows.add(
-                SOC,
-                [(3 * n * k + 3 * i, -cone_rows[i]), (t, t_col)],
-                np.zeros(3),
-            )
+        rows.add_force_limits(stance, 0, K)
+    rows.add_friction_cones(stance, 0, K, slack=(t, np.ones(n)))
     q = np.zeros(n_vars)
     q[t] = -1.0
     return FeasibilityProblem(
