@@ -28,7 +28,6 @@ accelerations).
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import time
 from dataclasses import dataclass
@@ -46,7 +45,7 @@ from .exceptions import (
     SolverError,
     TooFewSamplesError,
 )
-from .feasibility import SLACK_TOL, equilibrium_slack
+from .feasibility import BALL_TOL, SLACK_TOL, equilibrium_slack
 from .polyhedron import (
     Polyhedron,
     polyhedron_from_vertices,
@@ -66,9 +65,6 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-#: Relative tolerance on the CoM-ball radius [-], as in
-#: :func:`~robust_region.feasibility.is_in_equilibrium`.
-BALL_TOL = 1e-9
 
 #: Default distance [m] within which a robust sample counts as inside the
 #: outer approximation (and a sample as inside the inner one).
@@ -151,7 +147,8 @@ def naive_slacks(
         accelerations: Vertices :math:`g_k` [m/s^2] (K, 3) or an
             :class:`~robust_region.accelerations.AccelerationSet`
             (default: the stance's gravity).
-        ball_tol: Relative tolerance on the CoM-ball radius [-].
+        ball_tol: Accepted distance outside the CoM ball [m], as in
+            :func:`~robust_region.feasibility.is_in_equilibrium`.
         progress: Show a tqdm progress bar.
         **solver_options: Clarabel settings.
 
@@ -174,7 +171,7 @@ def naive_slacks(
     inside = np.ones(X.shape[0], dtype=bool)
     if ball is not None:
         distance = np.linalg.norm(X - ball.center, axis=1)
-        inside = distance <= ball.radius * (1.0 + ball_tol)
+        inside = distance <= ball.radius + ball_tol
     base = build_feasibility_problem(stance, np.zeros(3), gs)
     b0 = np.asarray(base.conic.b, dtype=float)
     M = np.column_stack(
@@ -187,11 +184,7 @@ def naive_slacks(
     index = np.flatnonzero(inside)
     for i in tqdm(index, disable=not progress, desc="naive test"):
         b = b0 + M @ X[i]
-        # ConicSolver has no public right-hand-side update: clarabel's own
-        # ``update(b=...)`` keeps the factorization; ``problem`` is replaced
-        # too because its residual check reads ``problem.b``.
-        solver._solver.update(b=b)
-        solver.problem = dataclasses.replace(solver.problem, b=b)
+        solver.update_rhs(b)
         try:
             slacks[i] = -solver.solve().objective
         except InfeasibleError:
@@ -228,7 +221,8 @@ def naive_classify(
         accelerations: Vertices :math:`g_k` [m/s^2] or an
             :class:`~robust_region.accelerations.AccelerationSet`.
         tol: Accept slacks :math:`t^* \\ge -tol` [-] (units of weight).
-        ball_tol: Relative tolerance on the CoM-ball radius [-].
+        ball_tol: Accepted distance outside the CoM ball [m], as in
+            :func:`~robust_region.feasibility.is_in_equilibrium`.
         progress: Show a tqdm progress bar.
         **solver_options: Clarabel settings.
 
@@ -337,9 +331,7 @@ def sample_validation(
     n_solved = int(n_samples)
     if ball is not None:
         distance = np.linalg.norm(points - ball.center, axis=1)
-        n_solved = int(
-            np.count_nonzero(distance <= ball.radius * (1 + BALL_TOL))
-        )
+        n_solved = int(np.count_nonzero(distance <= ball.radius + BALL_TOL))
     robust = points[mask]
     if robust.shape[0] < 4:
         raise TooFewSamplesError(robust.shape[0], int(n_samples))

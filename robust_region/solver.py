@@ -11,6 +11,7 @@ status raises :class:`~robust_region.exceptions.SolverError`.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -155,6 +156,26 @@ class ConicSolver:
             )
         except BaseException as exn:  # clarabel raises PanicException
             raise SolverError("SetupFailed", None, str(exn)) from exn
+
+    def update_rhs(self, b: npt.ArrayLike) -> None:
+        """Replace the right-hand side ``b`` (same sparsity, same cones).
+
+        Clarabel keeps its symbolic factorization, so a family of problems
+        that differ only in ``b`` (e.g. feasibility at many CoMs) is solved
+        without rebuilding.
+
+        Args:
+            b: New right-hand side, shape (m,).
+        """
+        b_ = np.asarray(b, dtype=float)
+        if b_.shape != self.problem.b.shape:
+            raise SolverError(
+                "InvalidUpdate",
+                None,
+                f"b must have shape {self.problem.b.shape}",
+            )
+        self._solver.update(b=b_)
+        self.problem = dataclasses.replace(self.problem, b=b_)
 
     def _run(self, direction: np.ndarray | None) -> Any:
         try:

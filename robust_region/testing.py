@@ -31,7 +31,6 @@ import numpy.typing as npt
 import scipy.spatial
 
 from .exceptions import EmptyRegionError, InfeasibleError, InvalidInputError
-from .feasibility import is_in_equilibrium
 from .projection2d import RecursiveProjection2D
 from .region import as_acceleration_set
 from .socp import build_support_problem
@@ -287,10 +286,9 @@ def classify_points(
     pts = _check_points(points)
     generator = np.random.default_rng(rng)
     if method == "naive":
-        mask = np.array(
-            [is_in_equilibrium(stance, p, G, **solver_options) for p in pts],
-            dtype=bool,
-        )
+        from .sampling import naive_classify
+
+        mask = naive_classify(stance, pts, G, **solver_options)
         n_ball = int((~_in_ball(stance, pts)).sum())
         return ClassificationResult(
             mask=mask,
