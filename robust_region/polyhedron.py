@@ -287,6 +287,25 @@ def _triangle_keys(simplices: np.ndarray) -> np.ndarray:
     return keys
 
 
+def _group_normals(
+    normals: np.ndarray, labels: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Groups of triangles from component labels, with their unit normals.
+
+    Returns:
+        ``(first, group, merged)``: the label of each group (its first
+        triangle), the group of each triangle, and the normalised sum of
+        each group's triangle normals.
+    """
+    first, group = np.unique(labels, return_inverse=True)
+    group = group.reshape(-1)
+    merged = np.zeros((first.size, normals.shape[1]))
+    for axis in range(normals.shape[1]):
+        merged[:, axis] = np.bincount(group, weights=normals[:, axis])
+    merged /= np.linalg.norm(merged, axis=1)[:, None]
+    return first, group, merged
+
+
 def _merge_triangles(
     hull: ConvexHull,
     center: np.ndarray,
@@ -349,12 +368,21 @@ def _merge_triangles(
             if np.array_equal(relabel, labels):
                 break
             labels = relabel
-        first, group = np.unique(labels, return_inverse=True)
-        group = group.reshape(-1)
-        merged = np.zeros((first.size, d))
-        for axis in range(d):
-            merged[:, axis] = np.bincount(group, weights=normals[:, axis])
-        merged /= np.linalg.norm(merged, axis=1)[:, None]
+        first, group, merged = _group_normals(normals, labels)
+        # Coplanarity is tested between neighbours only, so a component
+        # can drift along a finely tessellated curved surface: a group
+        # whose triangles' vertices are not all within tol of its merged
+        # plane is split back into its triangles (never merge too much:
+        # vertices would then be dropped as "on fewer than d facets").
+        heights = np.einsum("fkx,fx->fk", points[simplices], merged[group])
+        high = np.full(first.size, -np.inf)
+        low = np.full(first.size, np.inf)
+        np.maximum.at(high, group, heights.max(axis=1))
+        np.minimum.at(low, group, heights.min(axis=1))
+        drifted = (high - low > tol)[group]
+        if np.any(drifted):
+            labels = np.where(drifted, np.arange(f), labels)
+            first, group, merged = _group_normals(normals, labels)
     else:
         first = group = labels
         merged = normals

@@ -74,6 +74,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from .exceptions import EmptyRegionError, GeometryError, InvalidInputError
 from .polyhedron import (
+    HALFSPACE_TOL,
     Polyhedron,
     _merge_triangles,
     _MergeState,
@@ -1096,7 +1097,6 @@ class RecursiveProjection3D:
                 normals,
                 offsets,
                 interior_point=self._pts.mean(axis=0),
-                tol=self.coplanar_tol,
             )
         except GeometryError as exn:
             raise GeometryError(
@@ -1104,7 +1104,9 @@ class RecursiveProjection3D:
                 f"enumeration failed): {exn}"
             ) from exn
         vertices = poly.vertices
-        incidence = np.abs(vertices @ normals.T - offsets) <= self.coplanar_tol
+        # Incidence at the enumeration's own accuracy: vertices of nearly
+        # parallel planes are only known to about 1e-8 m.
+        incidence = np.abs(vertices @ normals.T - offsets) <= HALFSPACE_TOL
         facet = incidence.sum(axis=0) >= self._d
         outer = _Outer.build(
             vertices,
