@@ -825,9 +825,12 @@ def _check_against_halfspaces(
 ) -> None:
     """Check that ``P`` equals :math:`\\{Ax \\le b\\}`.
 
-    ``P`` is inside the set when its vertices satisfy the inequalities, and
-    contains it when every facet of ``P`` lies on one of the input planes
-    (a missing vertex would create a facet cutting through the set).
+    ``P`` is inside the set when its vertices satisfy the inequalities. It
+    contains the set when no facet of ``P`` cuts through the set's
+    interior (which a missing vertex would cause): just beyond the centre
+    of each facet, some input inequality must be violated. Probing beyond
+    the facet, rather than asking every facet to lie on one input plane,
+    stays correct when nearly coincident input planes share a facet.
 
     Raises:
         GeometryError: If either check fails.
@@ -837,15 +840,18 @@ def _check_against_halfspaces(
         raise GeometryError(
             f"a vertex violates the inequalities by {excess:.3g} m"
         )
-    on_input = (np.abs(P.vertices @ A.T - b) <= tol).astype(np.int64)
-    on_facet = (np.abs(P.vertices @ P.A.T - P.b) <= tol).astype(np.int64)
-    # shared[f, i]: vertices of facet f that lie on input plane i.
-    shared = on_facet.T @ on_input
-    covered = np.any(shared == on_facet.sum(axis=0)[:, None], axis=1)
-    if not np.all(covered):
+    on_facet = np.abs(P.vertices @ P.A.T - P.b) <= tol  # (n, m)
+    counts = on_facet.sum(axis=0)
+    centers = (on_facet.T.astype(float) @ P.vertices) / np.maximum(
+        counts, 1
+    )[:, None]
+    probes = centers + 10.0 * tol * P.A
+    beyond = np.max(probes @ A.T - b, axis=1)
+    open_facets = (beyond <= 0.0) | (counts < P.dimension)
+    if np.any(open_facets):
         raise GeometryError(
-            f"{int(np.sum(~covered))} facet(s) of the computed hull lie on "
-            "no input plane: vertices are missing"
+            f"{int(np.sum(open_facets))} facet(s) of the computed hull cut "
+            "through the set: vertices are missing"
         )
 
 

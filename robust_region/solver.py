@@ -12,6 +12,7 @@ status raises :class:`~robust_region.exceptions.SolverError`.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -29,6 +30,18 @@ from .socp import NONNEG, SOC, ZERO, ConicProblem, SupportProblem
 ALMOST_SOLVED_TOL = 1e-6
 
 _STATUS = clarabel.SolverStatus
+
+#: Statuses after which a solve is retried with more regularization.
+_STALLED = (
+    _STATUS.NumericalError,
+    _STATUS.InsufficientProgress,
+    _STATUS.MaxIterations,
+)
+
+#: Static regularization of that retry (clarabel's default is 1e-8) [-].
+STALL_REGULARIZATION = 1e-6
+
+logger = logging.getLogger(__name__)
 
 
 def _cones(problem: ConicProblem) -> list[Any]:
@@ -218,6 +231,28 @@ class ConicSolver:
             self._options["iterative_refinement_enable"] = True
             self._solver = self._build()
             solution = self._run(direction)
+        if (
+            solution.status in _STALLED
+            and "static_regularization_constant" not in (self._options)
+        ):
+            # Nearly infeasible problems (an almost empty region) can stall
+            # the interior-point method; a stronger static regularization
+            # usually reaches a certificate. One retry, then report.
+            logger.info(
+                "clarabel %s in direction %s: retrying with "
+                "static_regularization_constant=%g",
+                solution.status,
+                direction,
+                STALL_REGULARIZATION,
+            )
+            saved = dict(self._options)
+            self._options["static_regularization_constant"] = (
+                STALL_REGULARIZATION
+            )
+            self._solver = self._build()
+            solution = self._run(direction)
+            self._options = saved
+            self._solver = self._build()
         self.time += time.perf_counter() - start
         status = solution.status
         x = np.asarray(solution.x, dtype=float)

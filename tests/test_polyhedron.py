@@ -321,7 +321,7 @@ def test_missing_vertex_from_qhull_is_detected(monkeypatch, caplog):
     with caplog.at_level(logging.WARNING, logger="robust_region.polyhedron"):
         Q = polyhedron_from_halfspaces(P.A, P.b)
     assert "trying cddlib" in caplog.text
-    assert "no input plane" in caplog.text
+    assert "vertices are missing" in caplog.text
     assert Q.volume == pytest.approx(P.volume, rel=1e-9)
     assert len(Q.vertices) == len(P.vertices)
 
