@@ -1,5 +1,8 @@
 """3D robust polyhedron: certificates, method agreement, monotonicity."""
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -14,6 +17,7 @@ from robust_region.exceptions import (
     UnboundedRegionError,
 )
 from robust_region.feasibility import is_in_equilibrium
+from robust_region.io import stance_from_dict
 from robust_region.polyhedron import symmetric_difference
 from robust_region.region import (
     bounds_polyhedron,
@@ -223,3 +227,29 @@ def test_bounds_region_respects_the_com_ball(paper):
     region = bounds_polyhedron(stance, 0.05, tol=3e-2)
     distances = np.linalg.norm(region.inner.vertices - [0, 0, 0.2], axis=1)
     assert np.all(distances <= 0.5 + 1e-7)
+
+
+HARD = json.loads(
+    (Path(__file__).parent / "data" / "hard_stances.json").read_text()
+)
+
+
+@pytest.mark.parametrize("case", HARD, ids=[c["name"] for c in HARD])
+def test_hard_stances_regression(case, rng):
+    """Stances that once broke the geometry (thin regions, near-empty P).
+
+    Each must give a certified region or a named "no equilibrium" error,
+    with both methods agreeing: never a GeometryError or a stalled solver.
+    """
+    stance = stance_from_dict(case["stance"])
+    G = acc.explicit(case["accelerations"])
+    try:
+        region = robust_polyhedron(stance, G, tol=case["tol"], max_iter=400)
+    except NoEquilibriumError:
+        with pytest.raises(NoEquilibriumError):
+            robust_polyhedron(stance, G, method="prisms")
+        return
+    assert np.all(region.outer.contains(region.inner.vertices, tol=1e-7))
+    certify(stance, region, G, rng, n_vertices=4, beyond=1.05)
+    prisms = robust_polyhedron(stance, G, method="prisms", tol=1e-3)
+    assert symmetric_difference(prisms.inner, region.inner) <= 0.05
