@@ -842,9 +842,9 @@ def _check_against_halfspaces(
         )
     on_facet = np.abs(P.vertices @ P.A.T - P.b) <= tol  # (n, m)
     counts = on_facet.sum(axis=0)
-    centers = (on_facet.T.astype(float) @ P.vertices) / np.maximum(
-        counts, 1
-    )[:, None]
+    centers = (on_facet.T.astype(float) @ P.vertices) / np.maximum(counts, 1)[
+        :, None
+    ]
     probes = centers + 10.0 * tol * P.A
     beyond = np.max(probes @ A.T - b, axis=1)
     open_facets = (beyond <= 0.0) | (counts < P.dimension)

@@ -41,7 +41,7 @@ from .exceptions import UnboundedRegionError
 from .polyhedron import polyhedron_from_halfspaces
 from .projection2d import RecursiveProjection2D
 from .socp import build_support_problem
-from .solver import SupportOracle, polygon_solver_options
+from .solver import SupportOracle, fast_solver_options
 from .stance import Stance
 
 #: Points of the polytopes inscribed in / circumscribing the CoM ball.
@@ -115,9 +115,7 @@ def prism_intersection(
     start = time.perf_counter()
     for g, axis in zip(accelerations.accelerations, axes):
         problem = build_support_problem(stance, g[None, :], prism_axis=axis)
-        oracle = SupportOracle(
-            problem, **polygon_solver_options(solver_options)
-        )
+        oracle = SupportOracle(problem, **fast_solver_options(solver_options))
         engine = RecursiveProjection2D(oracle)
         engine.run(tol=tol, max_iter=max_iter)
         inner, outer = engine.inner(), engine.outer()

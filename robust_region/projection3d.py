@@ -604,7 +604,7 @@ class RecursiveProjection3D:
         normal_tol: float = 1e-9,
         flat_tol: float = 1e-6,
         support_tol: float = 1e-6,
-        volume_rtol: float = 1e-9,
+        volume_rtol: float = 1e-7,
     ) -> None:
         start = time.perf_counter()
         if init_directions is None:

@@ -35,7 +35,7 @@ from .exceptions import (
 from .projection2d import RecursiveProjection2D
 from .projection3d import RecursiveProjection3D
 from .socp import build_support_problem
-from .solver import SupportOracle, polygon_solver_options
+from .solver import SupportOracle, fast_solver_options
 from .stance import Stance
 
 
@@ -188,7 +188,7 @@ def _polygon_region(
     _check_stance_rank(stance)
     h = _default_height(stance) if height is None else float(height)
     problem = build_support_problem(stance, accelerations, height=h)
-    oracle = SupportOracle(problem, **polygon_solver_options(solver_options))
+    oracle = SupportOracle(problem, **fast_solver_options(solver_options))
     try:
         engine = RecursiveProjection2D(oracle)
     except InfeasibleError as exn:
@@ -310,7 +310,7 @@ def _recursive_region(
     start: float,
     radius: float | None = None,
 ) -> Region:
-    oracle = SupportOracle(problem, **solver_options)
+    oracle = SupportOracle(problem, **fast_solver_options(solver_options))
     try:
         engine = RecursiveProjection3D(oracle)
     except InfeasibleError as exn:

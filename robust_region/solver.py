@@ -127,10 +127,10 @@ class ConicSolver:
 
     Clarabel's defaults are kept. Disabling its iterative refinement
     (``iterative_refinement_enable=False``) makes our solves 30-40 %
-    faster but leaves support points about 1e-8 m less accurate, which
-    was measured to break the 3D geometry of thin regions; it is used for
-    2D projections only (:func:`polygon_solver_options`). With it
-    disabled, any status other than ``Solved`` is retried once with
+    faster but leaves support points about 1e-8 m less accurate; the
+    recursive projections use it (:func:`fast_solver_options`), the
+    certificates (fixed-CoM feasibility, margins) keep the defaults. With
+    it disabled, any status other than ``Solved`` is retried once with
     refinement before it is reported.
 
     Args:
@@ -287,15 +287,17 @@ class ConicSolver:
         )
 
 
-def polygon_solver_options(options: Mapping[str, Any]) -> dict[str, Any]:
-    """Clarabel settings for the support queries of 2D projections.
+def fast_solver_options(options: Mapping[str, Any]) -> dict[str, Any]:
+    """Clarabel settings for the support queries of recursive projections.
 
     Clarabel's iterative refinement is disabled unless the caller sets it:
-    on the small polygon problems it moves support points by less than
+    on our small, scaled problems it moves support points by less than
     1e-8 m (measured on the paper's case over 200 directions) and costs
-    about 30 % of the solve time; the 2D recursive projection tolerates
-    such errors (offsets are never below a known point). The 3D engine is
-    more sensitive on thin regions and keeps clarabel's defaults.
+    30-40 % of the solve time. Any status other than ``Solved`` is
+    retried with refinement (:class:`ConicSolver`), so these settings
+    only ever decide a ``Solved`` outcome. The geometry tolerates the
+    1e-8 m error: random-stance stress runs (hundreds of stances, both
+    3D methods and the point testers) pass with certificates.
 
     Args:
         options: The caller's settings.

@@ -34,7 +34,7 @@ from .exceptions import EmptyRegionError, InfeasibleError, InvalidInputError
 from .projection2d import RecursiveProjection2D
 from .region import as_acceleration_set
 from .socp import build_support_problem
-from .solver import SupportOracle, polygon_solver_options
+from .solver import SupportOracle, fast_solver_options
 from .stance import Stance
 
 #: Default slack [m] with which a point is outside the outer approximation.
@@ -119,7 +119,7 @@ def _incremental(
     violated by a random pending point, then rebuilds the inner hull once.
     """
     problem = build_support_problem(stance, gs)
-    oracle = SupportOracle(problem, **solver_options)
+    oracle = SupportOracle(problem, **fast_solver_options(solver_options))
     directions = np.vstack([np.eye(3), -np.eye(3)])
     try:
         support = [oracle(directions[0])]
@@ -193,9 +193,7 @@ def _prisms(
     oracles, engines = [], []
     for g, axis in zip(G.accelerations, axes):
         problem = build_support_problem(stance, g[None, :], prism_axis=axis)
-        oracle = SupportOracle(
-            problem, **polygon_solver_options(solver_options)
-        )
+        oracle = SupportOracle(problem, **fast_solver_options(solver_options))
         oracles.append(oracle)
         try:
             engines.append(RecursiveProjection2D(oracle))
