@@ -268,6 +268,10 @@ def write_report(
         if rows:
             lines += summary_table(rows) + [""]
         if name == "sec9_postures":
+            claims = entry["result"].get("claims", [])
+            if claims:
+                lines += ["The paper's claims (section IX-B), checked:", ""]
+                lines += [*claims, ""]
             for scenario in entry["result"].get("scenarios", []):
                 lines.append(
                     f"**{scenario['scenario']}**: {scenario['status']}"
