@@ -36,7 +36,6 @@ STATIC_TOL: float = 1e-3
 ROBUST_TOL: float = 1e-2
 
 
-
 @dataclass(frozen=True)
 class ComRegion:
     r"""Linear CoM constraint :math:`H c \le b` and where it comes from.
