@@ -297,12 +297,15 @@ def _group_normals(
         triangle), the group of each triangle, and the normalised sum of
         each group's triangle normals.
     """
-    first, group = np.unique(labels, return_inverse=True)
-    group = group.reshape(-1)
-    merged = np.zeros((first.size, normals.shape[1]))
+    # A label is the smallest triangle of its group, which labels itself:
+    # the groups in label order without np.unique's sort.
+    is_first = labels == np.arange(labels.size)
+    first = np.flatnonzero(is_first)
+    group = (np.cumsum(is_first) - 1)[labels]
+    merged = np.empty((first.size, normals.shape[1]))
     for axis in range(normals.shape[1]):
         merged[:, axis] = np.bincount(group, weights=normals[:, axis])
-    merged /= np.linalg.norm(merged, axis=1)[:, None]
+    merged /= np.sqrt((merged * merged).sum(axis=1))[:, None]
     return first, group, merged
 
 
@@ -355,11 +358,11 @@ def _merge_triangles(
         np.einsum("fx,fklx->fkl", normals, points[simplices[neighbors]])
         + equations[:, d, None, None]
     )
-    coplanar = np.all(dist <= tol, axis=2) & (
+    coplanar = (dist <= tol).all(axis=2) & (
         np.einsum("fx,fkx->fk", normals, normals[neighbors]) > 0.0
     )
     labels = np.arange(f)
-    if np.any(coplanar):
+    if coplanar.any():
         # Min-label propagation = connected components of the relation.
         candidates = np.where(coplanar, neighbors, labels[:, None])
         while True:
@@ -380,7 +383,7 @@ def _merge_triangles(
         np.maximum.at(high, group, heights.max(axis=1))
         np.minimum.at(low, group, heights.min(axis=1))
         drifted = (high - low > tol)[group]
-        if np.any(drifted):
+        if drifted.any():
             labels = np.where(drifted, np.arange(f), labels)
             first, group, merged = _group_normals(normals, labels)
     else:
@@ -420,10 +423,8 @@ def _merge_triangles(
             & is_vertex[state.top_point[old]]
         )
         # An old facet inherited by two facets (a split) is redone.
-        _, inverse, reuse = np.unique(
-            np.where(same, old, -1), return_inverse=True, return_counts=True
-        )
-        same &= reuse[inverse.reshape(-1)] == 1
+        reuse = np.bincount(old[same], minlength=state.top.size)
+        same &= reuse[old] == 1
         keep = np.flatnonzero(same)
         source = old[keep]
         top[keep] = state.top[source]

@@ -64,6 +64,7 @@ Implementation notes:
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable
 from typing import NamedTuple
@@ -95,6 +96,10 @@ logger = logging.getLogger(__name__)
 #: approximation (all points and vertices against all planes); the steps
 #: in between check what the clip changed.
 _FULL_CHECK_PERIOD = 32
+
+#: Largest (planes x outer planes) product for which :func:`_cap_volumes`
+#: dedupes its codes with a boolean mark array instead of np.unique.
+_CODE_MASK_SIZE = 1 << 22
 
 #: Support oracle: unit direction ``d`` (shape ``(3,)``) to a point of
 #: :math:`\arg\max_{c \in P} d^T c` [m]. Exceptions propagate.
@@ -220,7 +225,8 @@ class _Outer:
 
 def _starts(count: np.ndarray) -> np.ndarray:
     """Start of each group in a flat array, from the group sizes."""
-    return np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
+    count = count.astype(np.int64, copy=False)
+    return np.cumsum(count) - count
 
 
 def _facet_fans(
@@ -246,15 +252,18 @@ def _facet_fans(
         shape ``(T, d)``, and their facet, shape ``(T,)``, sorted.
     """
     d = vertices.shape[1]
-    ids, local, count = np.unique(
-        facet, return_inverse=True, return_counts=True
-    )
-    local = local.reshape(-1)
+    # Facet ids are small plane rows: group them by counting (sorted ids,
+    # as np.unique would give, without its sort).
+    count = np.bincount(facet)
+    present = count > 0
+    ids = np.flatnonzero(present)
+    local = (np.cumsum(present) - 1)[facet]
+    count = count[ids]
     points = vertices[vertex]
     centers = np.empty((ids.size, d))
     for axis in range(d):
         centers[:, axis] = np.bincount(local, weights=points[:, axis])
-    centers /= np.maximum(count, 1)[:, None]
+    centers /= count[:, None]  # every listed facet has a vertex
     rel = points - centers[local]
     coords = np.einsum("ij,ikj->ik", rel, bases[facet])  # (N, d - 1)
     key = coords[:, 0] if d == 2 else np.arctan2(coords[:, 1], coords[:, 0])
@@ -303,6 +312,29 @@ def _plane_basis(normals: np.ndarray) -> np.ndarray:
     return np.stack([u, w], axis=1)
 
 
+def _plane_basis_one(normal: np.ndarray) -> np.ndarray:
+    """:func:`_plane_basis` of one normal, in plain floats (same values)."""
+    if normal.shape[0] == 2:
+        return np.array([[-normal[1], normal[0]]])
+    x, y, z = (float(value) for value in normal)
+    ax, ay, az = abs(x), abs(y), abs(z)
+    # First axis of least |component| (np.argmin's tie rule).
+    if ax <= ay and ax <= az:
+        ux, uy, uz = 0.0, z, -y
+    elif ay <= az:
+        ux, uy, uz = -z, 0.0, x
+    else:
+        ux, uy, uz = y, -x, 0.0
+    norm = math.sqrt(ux * ux + uy * uy + uz * uz)
+    ux, uy, uz = ux / norm, uy / norm, uz / norm
+    return np.array(
+        [
+            [ux, uy, uz],
+            [y * uz - z * uy, z * ux - x * uz, x * uy - y * ux],
+        ]
+    )
+
+
 def _simplex_volumes(edges: np.ndarray) -> np.ndarray:
     """Volumes :math:`|\\det E| / d!` of simplices, edges ``(T, d, d)``."""
     if edges.shape[1] == 2:
@@ -345,28 +377,31 @@ def _cut_outer(
     V, W = outer.vertices, outer.planes
     s = V @ normal - offset
     beyond = s > eps
-    if not np.any(beyond):
+    outer_index = np.flatnonzero(beyond)
+    if outer_index.size == 0:
         return None
     inside = s < -eps
     on = ~beyond & ~inside
-    if not np.any(inside):
+    if not inside.any():
         raise GeometryError(
             "the new plane leaves no interior in the outer approximation"
         )
     m = outer.offsets.shape[0]
-    outer_index = np.flatnonzero(beyond)
-    touched = np.unique(W[outer_index])
-    touched = touched[touched >= 0]
+    # Planes of the vertices beyond; the last entry is the -1 padding.
+    is_touched = np.zeros(m + 1, dtype=bool)
+    is_touched[W[outer_index]] = True
+    is_touched[m] = False
+    touched = np.flatnonzero(is_touched)
     # Column of each touched plane; the last entry maps the -1 padding.
-    column = np.full(m + 1, -1)
-    column[touched] = np.arange(touched.size)
+    column = np.cumsum(is_touched) - 1
+    column[~is_touched] = -1
     LW = column[W]  # (k, w)
-    candidate = np.flatnonzero(inside & np.any(LW >= 0, axis=1))
+    candidate = np.flatnonzero(inside & (LW >= 0).any(axis=1))
 
     def member(rows: np.ndarray) -> np.ndarray:
         matrix = np.zeros((rows.size, touched.size))
         local = LW[rows]
-        r, c = np.nonzero(local >= 0)
+        r, c = (local >= 0).nonzero()
         matrix[r, local[r, c]] = 1.0
         return matrix
 
@@ -374,7 +409,7 @@ def _cut_outer(
     outer_planes = member(outer_index)
     # Shared-plane counts: exact small integers from a BLAS product.
     shared = inner_planes @ outer_planes.T
-    a, c = np.nonzero(shared > d - 1.5)
+    a, c = (shared > d - 1.5).nonzero()
     ia, ib = candidate[a], outer_index[c]
     si, sb = s[ia], s[ib]
     crossing = V[ia] + (si / (si - sb))[:, None] * (V[ib] - V[ia])
@@ -382,7 +417,7 @@ def _cut_outer(
     nk, nc = kept_index.size, a.size
     # Planes of the new vertices: the kept ones keep theirs (plus the new
     # plane m if on it), a crossing has those common to its edge ends.
-    common_row, common_col = np.nonzero(inner_planes[a] * outer_planes[c])
+    common_row, common_col = (inner_planes[a] * outer_planes[c]).nonzero()
     common = np.bincount(common_row, minlength=nc)
     kept_planes = W[kept_index]
     degree = (kept_planes >= 0).sum(axis=1)
@@ -407,22 +442,20 @@ def _cut_outer(
     renumber[: m + 1][keep] = np.arange(int(keep.sum()))
     normals = np.vstack([outer.normals, normal])
     offsets = np.append(outer.offsets, offset)
-    bases = np.vstack([outer.bases, _plane_basis(normal[None])])
-    if not np.all(keep):
+    bases = np.vstack([outer.bases, _plane_basis_one(normal)[None]])
+    if not keep.all():
         planes = renumber[planes]
         planes = -np.sort(-planes, axis=1)  # left-pack again
         planes = planes[:, : max(int((planes >= 0).sum(axis=1).max()), 1)]
         normals, offsets, bases = normals[keep], offsets[keep], bases[keep]
     vertices = np.vstack([V[kept_index], crossing])
     # Triangulation: keep the facets not touched, redo the others.
-    is_touched = np.zeros(m, dtype=bool)
-    is_touched[touched] = True
     kept_tri = np.flatnonzero(~is_touched[outer.tri_facet])
     renumber_vertex = np.full(V.shape[0], -1)
     renumber_vertex[kept_index] = np.arange(nk)
     old_triangles = renumber_vertex[outer.triangles[kept_tri]]
     old_facets = renumber[outer.tri_facet[kept_tri]]
-    if np.any(old_triangles < 0) or np.any(old_facets < 0):
+    if (old_triangles < 0).any() or (old_facets < 0).any():
         raise GeometryError(
             "inconsistent outer incidence: a facet not touched by the cut "
             "has a vertex beyond it"
@@ -430,7 +463,7 @@ def _cut_outer(
     redo = np.zeros(offsets.size + 1, dtype=bool)  # last: the padding
     redo[renumber[np.append(touched, m)]] = True
     redo[-1] = False
-    pair_vertex, slot = np.nonzero(redo[planes])
+    pair_vertex, slot = redo[planes].nonzero()
     new_triangles, new_facets = _facet_fans(
         vertices, pair_vertex, planes[pair_vertex, slot], bases
     )
@@ -510,9 +543,16 @@ def _cap_volumes(
     whole = np.flatnonzero(apex > eps)
     if whole.size:
         codes.append((whole[:, None] * m + np.arange(m)).reshape(-1))
-    code = np.unique(np.concatenate(codes))
+    code = np.concatenate(codes) if len(codes) > 1 else codes[0]
     if code.size == 0:
         return volumes
+    if q * m <= _CODE_MASK_SIZE:
+        # Sorted unique codes by marking (np.unique sorts).
+        mark = np.zeros(q * m, dtype=bool)
+        mark[code] = True
+        code = np.flatnonzero(mark)
+    else:
+        code = np.unique(code)
     plane, facet = code // m, code % m
     low = outer.facet_start[facet]
     size = outer.facet_start[facet + 1] - low
@@ -524,38 +564,48 @@ def _cap_volumes(
     H[:, 1:] = heights[outer.triangles[simplex], plane[:, None]]
     count = (H > eps).sum(axis=1)
     full = count == d + 1
-    np.add.at(volumes, plane[full], outer.simplex_volumes[simplex[full]])
+    full_plane = plane[full]
+    full_volume = outer.simplex_volumes[simplex[full]]
     part = (count > 0) & ~full
     simplex, plane, k = simplex[part], plane[part], count[part]
     if simplex.size == 0:
-        return volumes
+        return np.bincount(full_plane, weights=full_volume, minlength=q)
     S = -np.sort(-H[part], axis=1)  # (K, d + 1) decreasing
     S = np.where(S > eps, S, np.minimum(S, 0.0))
     fraction = np.zeros(k.size)
 
-    def t(i: int, j: int, mask: np.ndarray) -> np.ndarray:
-        si = S[mask, i]
-        return si / (si - S[mask, j])
+    def t(rows: np.ndarray, i: int, j: int) -> np.ndarray:
+        si = rows[:, i]
+        return si / (si - rows[:, j])
 
     one = k == 1
-    product = t(0, 1, one)
+    rows = S[one]
+    product = t(rows, 0, 1)
     for j in range(2, d + 1):
-        product = product * t(0, j, one)
+        product = product * t(rows, 0, j)
     fraction[one] = product
     last = k == d
-    product = t(d, 0, last)
+    rows = S[last]
+    product = t(rows, d, 0)
     for j in range(1, d):
-        product = product * t(d, j, last)
+        product = product * t(rows, d, j)
     fraction[last] = 1.0 - product
     if d == 3:
         two = k == 2
-        t02, t03 = t(0, 2, two), t(0, 3, two)
-        t12, t13 = t(1, 2, two), t(1, 3, two)
+        rows = S[two]
+        t02, t03 = t(rows, 0, 2), t(rows, 0, 3)
+        t12, t13 = t(rows, 1, 2), t(rows, 1, 3)
         fraction[two] = (
             t02 * t03 * (1.0 - t13) + t02 * t13 * (1.0 - t12) + t12 * t13
         )
-    np.add.at(volumes, plane, outer.simplex_volumes[simplex] * fraction)
-    return volumes
+    # One pass in the same order as two np.add.at calls (same rounding).
+    return np.bincount(
+        np.concatenate([full_plane, plane]),
+        weights=np.concatenate(
+            [full_volume, outer.simplex_volumes[simplex] * fraction]
+        ),
+        minlength=q,
+    )
 
 
 class RecursiveProjection3D:
@@ -846,7 +896,7 @@ class RecursiveProjection3D:
                 removed @ self._facet_normals[kept].T
                 - (self._facet_offsets[kept])
             )
-            stale[kept[np.any(reach > self.coplanar_tol, axis=0)]] = True
+            stale[kept[(reach > self.coplanar_tol).any(axis=0)]] = True
         self.timings["invalidate"] += time.perf_counter() - start
 
         start = time.perf_counter()
@@ -951,7 +1001,7 @@ class RecursiveProjection3D:
         self.timings["support"] += time.perf_counter() - start
         self.support_calls += 1
         point = np.asarray(raw, dtype=float).reshape(-1)
-        if point.shape != (self._d,) or not np.all(np.isfinite(point)):
+        if point.shape != (self._d,) or not np.isfinite(point).all():
             raise InvalidInputError(
                 "support(direction)",
                 point,
@@ -960,7 +1010,7 @@ class RecursiveProjection3D:
         relaxed = False
         if self._count:
             value = float(point @ unit)
-            best = float(np.max(self._pts @ unit))
+            best = float((self._pts @ unit).max())
             if best > value + self.support_tol:
                 logger.warning(
                     "support oracle: returned point is %.3g m below a "
@@ -969,7 +1019,7 @@ class RecursiveProjection3D:
                 )
             offset = max(value, best)
             heights = self._dirs @ point
-            excess = float(np.max(heights - self._offs))
+            excess = float((heights - self._offs).max())
             if excess > self.coplanar_tol:
                 if excess > self.support_tol:
                     logger.warning(
@@ -1062,16 +1112,15 @@ class RecursiveProjection3D:
         high = np.searchsorted(
             sorted_offsets, self._facet_offsets + self.coplanar_tol, "right"
         )
-        for shift in range(int(np.max(high - low, initial=0))):
+        for shift in range(int((high - low).max(initial=0))):
             todo = np.flatnonzero((match < 0) & (low + shift < high))
             if todo.size == 0:
                 break
             candidate = order[low[todo] + shift]
-            same = np.all(
+            same = (
                 np.abs(self._facet_normals[todo] - old_normals[candidate])
-                <= self.normal_tol,
-                axis=1,
-            )
+                <= self.normal_tol
+            ).all(axis=1)
             match[todo[same]] = candidate[same]
         return match
 
@@ -1147,22 +1196,22 @@ class RecursiveProjection3D:
         normals, offsets = outer.normals, outer.offsets
         vertices = outer.vertices
         if full or outer.fresh is None:
-            excess = float(np.max(self._pts @ normals.T - offsets))
-            violation = float(np.max(vertices @ normals.T - offsets))
+            excess = float((self._pts @ normals.T - offsets).max())
+            violation = float((vertices @ normals.T - offsets).max())
         else:
-            excess = float(np.max(self._pts[-1] @ normals.T - offsets))
+            excess = float((self._pts[-1] @ normals.T - offsets).max())
             violation = float(
-                np.max(vertices[outer.fresh] @ normals.T - offsets, initial=0)
+                (vertices[outer.fresh] @ normals.T - offsets).max(initial=0)
             )
             new = outer.new_plane
             if new >= 0:
                 excess = max(
                     excess,
-                    float(np.max(self._pts @ normals[new] - offsets[new])),
+                    float((self._pts @ normals[new] - offsets[new]).max()),
                 )
                 violation = max(
                     violation,
-                    float(np.max(vertices @ normals[new] - offsets[new])),
+                    float((vertices @ normals[new] - offsets[new]).max()),
                 )
         if excess > self.support_tol:
             raise GeometryError(
@@ -1179,7 +1228,7 @@ class RecursiveProjection3D:
             np.einsum("kx,kwx->kw", vertices, normals[planes])
             - offsets[planes]
         )
-        drift = float(np.max(np.abs(residual[on]), initial=0.0))
+        drift = float(np.abs(residual[on]).max(initial=0.0))
         if drift > self.support_tol:
             raise GeometryError(
                 f"an outer vertex is {drift:.3g} m off a plane it is on"
