@@ -110,6 +110,16 @@ class RecursiveProjection2D:
                 "initial directions do not positively span the plane: the "
                 "outer approximation would be unbounded"
             )
+        if self._flat():
+            # Several initial directions can share one support point (a
+            # corner of the region): query both normals of the line through
+            # the points before concluding that the region is flat.
+            pts = self._points()
+            spread = pts - pts.mean(axis=0)
+            _, _, vt = np.linalg.svd(spread)
+            normal = vt[-1] / np.linalg.norm(vt[-1])
+            for d in (normal, -normal):
+                self._insert(self._query(d))
         self._areas = [self._area(i) for i in range(len(self.supports))]
         self._check_not_flat()
         pts = np.array([s.point for s in self.supports])
@@ -151,10 +161,13 @@ class RecursiveProjection2D:
             return 0.0
         return _triangle_area(a.point, w, b.point)
 
+    def _flat(self) -> bool:
+        centered = self._points() - self._points().mean(axis=0)
+        return bool(np.linalg.matrix_rank(centered, tol=self.point_tol) < 2)
+
     def _check_not_flat(self) -> None:
-        pts = np.array([s.point for s in self.supports])
-        centered = pts - pts.mean(axis=0)
-        if np.linalg.matrix_rank(centered, tol=self.point_tol) < 2:
+        pts = self._points()
+        if self._flat():
             raise EmptyRegionError(
                 "the region is flat: every support point lies on one line "
                 f"(points {np.array2string(pts, precision=4)}); collinear "

@@ -83,6 +83,10 @@ from .polyhedron import (
     polyhedron_from_halfspaces,
 )
 
+#: Thickness [m] of the shell within which two volume computations of the
+#: same outer approximation may differ.
+SHELL_TOL = 1e-6
+
 __all__ = [
     "ProjectionRecord",
     "RecursiveProjection3D",
@@ -1164,10 +1168,12 @@ class RecursiveProjection3D:
             incidence[:, facet],
             self._pts.mean(axis=0),
         )
-        # The facet fans rely on the incidence: cross-check with qhull.
-        if not abs(outer.volume - poly.volume) <= (
-            self.volume_rtol * poly.volume
-        ):
+        # The facet fans rely on the incidence: cross-check with qhull, up
+        # to a relative error and a shell of SHELL_TOL over the surface
+        # (small regions: the vertices are only known to ~1e-8 m).
+        surface = 6.0 * poly.volume ** (2.0 / 3.0)  # of the same-volume cube
+        allowed = self.volume_rtol * poly.volume + SHELL_TOL * surface
+        if not abs(outer.volume - poly.volume) <= allowed:
             raise GeometryError(
                 f"inconsistent outer volume: {outer.volume:.9g} m^3 from the "
                 f"facet fans, {poly.volume:.9g} m^3 from qhull"
