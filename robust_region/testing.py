@@ -40,6 +40,9 @@ from .stance import Stance
 #: Default slack [m] with which a point is outside the outer approximation.
 OUTSIDE_TOL = 1e-9
 
+#: Width [m] below which the initial support points are flat.
+FLAT_TOL = 1e-9
+
 
 @dataclass(frozen=True)
 class ClassificationResult:
@@ -127,6 +130,18 @@ def _incremental(
         mask = np.zeros(len(points), dtype=bool)
         return mask, oracle.calls, [], [0, len(points), 0]
     support += [oracle(d) for d in directions[1:]]
+    spread = np.array(support) - np.mean(support, axis=0)
+    if np.linalg.matrix_rank(spread, tol=FLAT_TOL) < 3:
+        # Axis directions can share support points: query the normals of
+        # their plane before concluding that the region is flat.
+        normal = np.linalg.svd(spread)[2][-1]
+        directions = np.vstack([directions, normal, -normal])
+        support += [oracle(normal), oracle(-normal)]
+        spread = np.array(support) - np.mean(support, axis=0)
+        if np.linalg.matrix_rank(spread, tol=FLAT_TOL) < 3:
+            # A flat region has no volume: no random point is robust.
+            mask = np.zeros(len(points), dtype=bool)
+            return mask, oracle.calls, [], [0, len(points), 0]
     planes = [directions]
     offsets = [np.einsum("ij,ij->i", directions, np.array(support))]
     mask = np.zeros(len(points), dtype=bool)
