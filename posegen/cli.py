@@ -15,7 +15,10 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .exceptions import PosegenError
+from robots.exceptions import RobotsError
+from robust_region.exceptions import RobustRegionError
+
+from .exceptions import PosegenError, ScenarioError
 
 logger = logging.getLogger(__name__)
 
@@ -135,7 +138,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``posegen``.
 
     Returns:
-        0 on success, 1 on a posegen error (logged), 2 on usage errors.
+        0 on success, 1 on an error of posegen, robust_region or robots
+        (logged on one line: e.g. a failed solve, or an unbounded region
+        that needs the scenario's ``com_ball`` / ``force_limit``), 2 on
+        usage errors and malformed scenarios.
     """
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -145,8 +151,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     try:
         return int(args.func(args))
-    except PosegenError as exn:
+    except ScenarioError as exn:
         logger.error("%s", exn)
+        return 2
+    except (PosegenError, RobustRegionError, RobotsError) as exn:
+        logger.error("%s: %s", type(exn).__name__, exn)
         return 1
 
 

@@ -116,7 +116,14 @@ def real_stance(solution: PostureSolution) -> Stance:
         Contact(s.world, s.normal, s.friction, name=s.surface)
         for s in contact_points(solution)
     ]
-    return Stance(problem.mass, problem.gravity, contacts)
+    safeguards = problem.stance
+    return Stance(
+        problem.mass,
+        problem.gravity,
+        contacts,
+        safeguards.com_ball,
+        safeguards.force_limit,
+    )
 
 
 @dataclass(frozen=True)

@@ -79,7 +79,7 @@ import pinocchio as pin
 from robots import ContactSurface, RobotModel, capsule_pairs, fit_capsules
 from robust_region.accelerations import AccelerationSet
 from robust_region.contacts import Contact
-from robust_region.stance import Stance
+from robust_region.stance import ComBall, Stance
 
 from .collision import capsule_distance_sx, capsule_ground_clearances_sx
 from .exceptions import InvalidInputError
@@ -182,6 +182,9 @@ def contact_stance(
     mass: float,
     gravity: npt.ArrayLike = STANDARD_GRAVITY,
     friction_scale: float = 1.0,
+    *,
+    com_ball: ComBall | None = None,
+    force_limit: float | None = None,
 ) -> Stance:
     """The :class:`robust_region.stance.Stance` of the target contacts.
 
@@ -191,6 +194,8 @@ def contact_stance(
         gravity: Gravity vector (3,) [m/s^2].
         friction_scale: Factor on every friction coefficient [-] (the
             pyramid's inscribed circle).
+        com_ball: Optional CoM bounding ball (section II-B safeguard).
+        force_limit: Optional per-component force bound [N].
 
     Returns:
         One point contact per contact point, at its target.
@@ -206,7 +211,7 @@ def contact_stance(
                     name=f"{target.surface.name}_{k}",
                 )
             )
-    return Stance(mass, gravity, contacts)
+    return Stance(mass, gravity, contacts, com_ball, force_limit)
 
 
 @dataclass(frozen=True)
@@ -668,6 +673,8 @@ def build_posture_problem(
     cone_sides: int = DEFAULT_CONE_SIDES,
     torque_ratio: float = 1.0,
     region_tol: float | None = None,
+    com_ball: ComBall | None = None,
+    force_limit: float | None = None,
 ) -> PostureProblem:
     """Build the posture NLP (no solver is created here).
 
@@ -704,6 +711,11 @@ def build_posture_problem(
         torque_ratio: Fraction of the effort limits allowed [-].
         region_tol: Relative gap of the region projection (default: 1e-3
             for polygons, 1e-2 for polyhedra).
+        com_ball: CoM bounding ball of the region's stance (section II-B
+            safeguard; needed by bilateral contacts without a force
+            limit). Kept by the problem for the metrics.
+        force_limit: Per-component force bound [N] of the region's
+            stance (section II-B safeguard).
 
     Returns:
         The problem.
@@ -748,7 +760,14 @@ def build_posture_problem(
     friction_scale = (
         math.cos(math.pi / cone_sides) if friction_cone == "pyramid" else 1.0
     )
-    stance = contact_stance(targets, mass, g, friction_scale)
+    stance = contact_stance(
+        targets,
+        mass,
+        g,
+        friction_scale,
+        com_ball=com_ball,
+        force_limit=force_limit,
+    )
     robust = accelerations is not None
     if formulation == "region" and com_region is None:
         if robust:

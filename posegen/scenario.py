@@ -33,6 +33,7 @@ import pinocchio as pin
 from robots import RobotModel, list_robots, load_robot
 from robust_region import accelerations as acc
 from robust_region.accelerations import AccelerationSet
+from robust_region.stance import ComBall
 
 from .exceptions import ScenarioError
 from .problem import (
@@ -52,6 +53,8 @@ _KEYS = {
     "collisions",
     "ground",
     "collision_margin",
+    "com_ball",
+    "force_limit",
 }
 _CONTACT_KEYS = {"surface", "position", "rpy", "friction"}
 _ROBUST_KINDS = ("lozenge", "square", "ball", "accelerations")
@@ -93,6 +96,10 @@ class Scenario:
         collisions: Whether self-collisions are constrained.
         ground: Whether non-contact links stay above the ground.
         collision_margin: Minimum capsule distance [m].
+        com_ball: Optional CoM bounding ball of the regions (section II-B
+            safeguard, e.g. for bilateral grasps).
+        force_limit: Optional per-component force bound of the regions
+            [N].
     """
 
     name: str
@@ -103,6 +110,8 @@ class Scenario:
     collisions: bool
     ground: bool
     collision_margin: float
+    com_ball: ComBall | None = None
+    force_limit: float | None = None
 
     def load_robot(self) -> RobotModel:
         """The scenario's robot (cached by :func:`robots.load_robot`)."""
@@ -169,6 +178,8 @@ class Scenario:
             "collisions": self.collisions,
             "ground": self.ground,
             "collision_margin": self.collision_margin,
+            "com_ball": self.com_ball,
+            "force_limit": self.force_limit,
         }
         kwargs.update(options)
         return build_posture_problem(robot, self.targets(robot), **kwargs)
@@ -337,6 +348,30 @@ def parse_scenario(data: Any, *, name: str = "scenario") -> Scenario:
             data.get("collision_margin", DEFAULT_COLLISION_MARGIN),
             "collision_margin",
         ),
+        com_ball=_parse_com_ball(data.get("com_ball")),
+        force_limit=(
+            None
+            if data.get("force_limit") is None
+            else _number(data["force_limit"], "force_limit", positive=True)
+        ),
+    )
+
+
+def _parse_com_ball(value: Any) -> ComBall | None:
+    """``{"center": [x, y, z], "radius": r}`` [m], or None."""
+    if value is None:
+        return None
+    if not isinstance(value, dict):
+        raise ScenarioError("com_ball", "expected an object")
+    extra = set(value) - {"center", "radius"}
+    if extra:
+        raise ScenarioError(f"com_ball.{sorted(extra)[0]}", "unknown key")
+    for key in ("center", "radius"):
+        if key not in value:
+            raise ScenarioError(f"com_ball.{key}", "missing")
+    return ComBall(
+        _vector3(value["center"], "com_ball.center"),
+        _number(value["radius"], "com_ball.radius", positive=True),
     )
 
 

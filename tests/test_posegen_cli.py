@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from posegen.cli import main
+from posegen.scenario import load_scenario
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -58,7 +59,64 @@ def test_compare_writes_table(tmp_path):
     assert (out / "static.json").exists() and (out / "robust.json").exists()
 
 
-def test_errors_exit_1(tmp_path):
+def test_bad_scenario_exits_2(tmp_path):
     path = tmp_path / "bad.json"
     path.write_text("{}")
-    assert main(["solve", str(path), "--out", str(tmp_path / "x.json")]) == 1
+    assert main(["solve", str(path), "--out", str(tmp_path / "x.json")]) == 2
+    assert not (tmp_path / "x.json").exists()
+
+
+#: Both hands squeezing a box from its sides: opposite normals.
+GRASP = {
+    "robot": "talos",
+    "contacts": [
+        {
+            "surface": "left_foot",
+            "position": [0.0, 0.1, 0.0],
+            "rpy": [0, 0, 0],
+            "friction": 0.7,
+        },
+        {
+            "surface": "right_foot",
+            "position": [0.0, -0.1, 0.0],
+            "rpy": [0, 0, 0],
+            "friction": 0.7,
+        },
+        {
+            "surface": "left_hand",
+            "position": [0.35, 0.25, 1.0],
+            "rpy": [-1.5708, 0, 0],
+            "friction": 0.6,
+        },
+        {
+            "surface": "right_hand",
+            "position": [0.35, -0.25, 1.0],
+            "rpy": [1.5708, 0, 0],
+            "friction": 0.6,
+        },
+    ],
+}
+
+
+def test_bilateral_grasp_needs_safeguards(tmp_path, caplog):
+    """Without a CoM ball or force limit the region is unbounded.
+
+    The CLI says so on one line (exit 1) and names the safeguards, which
+    the scenario accepts.
+    """
+    path = tmp_path / "grasp.json"
+    path.write_text(json.dumps(GRASP))
+    out = tmp_path / "x.json"
+    assert main(["solve", str(path), "--static", "--out", str(out)]) == 1
+    message = caplog.records[-1].getMessage()
+    assert "UnboundedRegionError" in message and "com_ball" in message
+    assert "\n" not in message and not out.exists()
+    guarded = dict(
+        GRASP,
+        com_ball={"center": [0.1, 0.0, 0.8], "radius": 0.8},
+        force_limit=1000.0,
+    )
+    path.write_text(json.dumps(guarded))
+    problem = load_scenario(path).build(robust=False)
+    assert problem.stance.com_ball.radius == 0.8
+    assert problem.stance.force_limit == 1000.0

@@ -50,6 +50,18 @@ def _with(**changes):
         (_with(robot="nao"), "robot", "unknown robot 'nao'"),
         (_with(contacts=[]), "contacts", "non-empty"),
         (_with(extra=1), "extra", "unknown key"),
+        (_with(com_ball={"center": [0, 0, 1]}), "com_ball.radius", "missing"),
+        (
+            _with(com_ball={"center": [0, 0], "radius": 1.0}),
+            "com_ball.center",
+            "3",
+        ),
+        (
+            _with(com_ball={"center": [0, 0, 1], "radius": -1}),
+            "com_ball.radius",
+            "> 0",
+        ),
+        (_with(force_limit=0.0), "force_limit", "> 0"),
         (_with(robust={"lozenge": 1, "square": 1}), "robust", "exactly one"),
         (_with(robust={"lozenge": -1}), "robust.lozenge", "> 0"),
         (_with(robust={"ball": 1, "vertices": 2}), "robust.vertices", ">= 4"),
