@@ -15,7 +15,10 @@ z axis is the contact normal into the robot. ``robust`` takes exactly one
 of ``{"lozenge": gm}``, ``{"square": gm}`` [m/s^2],
 ``{"ball": r, "vertices": k}`` or ``{"accelerations": [[gx, gy, gz], ...]}``
 (absolute vectors). Optional keys: ``"name"``, ``"ground"`` (default
-true), ``"collision_margin"`` [m].
+true), ``"collision_margin"`` [m], and the section II-B safeguards of the
+CoM regions, ``"com_ball": {"center": [x, y, z], "radius": r}`` [m] and
+``"force_limit"`` [N] per force component, which bilateral contacts
+(e.g. both hands squeezing an object) need to bound their regions.
 """
 
 from __future__ import annotations
