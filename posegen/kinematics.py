@@ -41,15 +41,19 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from robust_region.accelerations import (
+    STANDARD_GRAVITY as _STANDARD_GRAVITY,
+)
+
 from .exceptions import (
     InvalidInputError,
     UnknownFrameError,
     UnsupportedJointError,
 )
 
-#: Standard gravity vector of the world frame, in [m] / [s]^2 (z up).
-STANDARD_GRAVITY: np.ndarray = np.array([0.0, 0.0, -9.81])
-STANDARD_GRAVITY.setflags(write=False)
+#: Standard gravity vector of the world frame, in [m] / [s]^2 (z up):
+#: the project's one constant, defined in robust_region.
+STANDARD_GRAVITY: np.ndarray = _STANDARD_GRAVITY
 
 #: A frame designated by its name or its index in ``model.frames``.
 FrameRef = str | int

@@ -23,8 +23,9 @@ import scipy.spatial
 from ._validation import as_matrix, as_positive, as_vector, frozen
 from .exceptions import InvalidInputError
 
-#: Gravity used by the constructors when none is given [m/s^2].
-STANDARD_GRAVITY = np.array([0.0, 0.0, -9.80665])
+#: The one default gravity of the project [m/s^2] (the paper's value);
+#: constructors and the posture generator use it when none is given.
+STANDARD_GRAVITY = np.array([0.0, 0.0, -9.81])
 STANDARD_GRAVITY.setflags(write=False)
 
 #: |g_kz| below this makes a prism axis undefined [m/s^2].

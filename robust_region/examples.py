@@ -9,11 +9,12 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from .accelerations import STANDARD_GRAVITY
 from .contacts import Contact
 from .stance import ComBall, Stance
 
 #: Gravity of the paper's experiments [m/s^2].
-PAPER_GRAVITY = (0.0, 0.0, -9.81)
+PAPER_GRAVITY = tuple(float(g) for g in STANDARD_GRAVITY)
 
 
 def paper_stance(gravity: npt.ArrayLike = PAPER_GRAVITY) -> Stance:
