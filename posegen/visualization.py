@@ -66,6 +66,8 @@ import umsgpack
 from meshcat.servers.tree import SceneTree
 from pinocchio.visualize import MeshcatVisualizer
 
+from robust_region.contacts import frame_from_normal
+
 from .exceptions import InvalidInputError, ViewerError
 
 with warnings.catch_warnings():
@@ -149,18 +151,6 @@ _PRISM_COLOR = 0x3388DD
 # Pure geometry: vertex/face arrays (no meshcat objects).
 
 
-def _frame_from_axis(axis: np.ndarray) -> np.ndarray:
-    """Rotation whose third column is the unit vector ``axis``."""
-    z = axis / np.linalg.norm(axis)
-    helper = np.array([1.0, 0.0, 0.0])
-    if abs(z @ helper) > 0.9:
-        helper = np.array([0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    return np.column_stack([x, y, z])
-
-
 def _unit(vector: npt.ArrayLike, field: str) -> np.ndarray:
     """``vector`` as a unit 3-vector, or :class:`InvalidInputError`."""
     v = np.asarray(vector, dtype=float).reshape(-1)
@@ -207,7 +197,7 @@ def cone_mesh(
     if segments < 3:
         raise InvalidInputError("segments", segments, "must be >= 3")
     a = np.asarray(apex, dtype=float).reshape(3)
-    R = _frame_from_axis(_unit(axis, "axis"))
+    R = frame_from_normal(_unit(axis, "axis"))
     radius = height * np.tan(half_angle)
     theta = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
     rim = np.column_stack(
@@ -283,7 +273,7 @@ def arrow_mesh(
         raise InvalidInputError(
             "vector", vector, "expected a non-zero 3-vector"
         )
-    R = _frame_from_axis(v)
+    R = frame_from_normal(v)
     head = min(head_length, 0.5 * length)
     shaft_vertices, shaft_faces = _cylinder(
         s, R, radius, length - head, segments

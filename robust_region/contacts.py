@@ -15,6 +15,25 @@ from .exceptions import InvalidInputError
 ZERO_NORMAL_TOL = 1e-9
 
 
+def frame_from_normal(normal: npt.ArrayLike) -> np.ndarray:
+    """Rotation matrix whose third column is the unit vector of ``normal``.
+
+    Args:
+        normal: Non-zero vector, shape (3,).
+
+    Returns:
+        ``[t1 t2 n]``, shape (3, 3): a right-handed orthonormal basis with
+        :math:`n = normal / \\|normal\\|` (the first two columns span the
+        tangent plane).
+    """
+    n = np.asarray(normal, dtype=float)
+    n = n / np.linalg.norm(n)
+    helper = np.eye(3)[int(np.argmin(np.abs(n)))]
+    t1 = np.cross(helper, n)
+    t1 /= np.linalg.norm(t1)
+    return np.column_stack([t1, np.cross(n, t1), n])
+
+
 @dataclass(frozen=True)
 class Contact:
     """A frictional point contact between the robot and its environment.
@@ -90,12 +109,7 @@ class Contact:
             :math:`(t_1, t_2, n)`, so that
             :math:`\\|(I - n n^T) f\\| = \\|[t_1\\, t_2]^T f\\|`.
         """
-        n = self.normal
-        helper = np.eye(3)[int(np.argmin(np.abs(n)))]
-        t1 = np.cross(helper, n)
-        t1 /= np.linalg.norm(t1)
-        t2 = np.cross(n, t1)
-        return np.column_stack([t1, t2])
+        return frame_from_normal(self.normal)[:, :2]
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary of this contact (stance file format)."""

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .contacts import frame_from_normal
 from .exceptions import InvalidInputError
 
 if TYPE_CHECKING:
@@ -119,13 +120,7 @@ def _cone_polygons(
     apex: np.ndarray, normal: np.ndarray, friction: float, height: float
 ) -> list[np.ndarray]:
     """Triangles of a friction cone of half-angle atan(mu) [m]."""
-    z = normal / np.linalg.norm(normal)
-    helper = np.array([1.0, 0.0, 0.0])
-    if abs(z @ helper) > 0.9:
-        helper = np.array([0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
+    x, y, z = frame_from_normal(normal).T
     radius = height * friction
     theta = np.linspace(0.0, 2.0 * np.pi, 17)
     rim = (
