@@ -38,8 +38,18 @@ from .exceptions import (
 from .feasibility import equilibrium_slack, is_in_equilibrium
 from .io import load_region, load_stance, save_region, save_stance
 from .margin import robustness_margin, signed_distance, static_margin
+from .morphing import (
+    interpolate_keypoints,
+    minkowski_combination,
+    morph_polyhedra,
+)
 from .polygon import Polygon
-from .polyhedron import Polyhedron, symmetric_difference
+from .polyhedron import (
+    Polyhedron,
+    polyhedron_from_halfspaces,
+    polyhedron_from_vertices,
+    symmetric_difference,
+)
 from .region import (
     Region,
     bounds_polyhedron,
@@ -47,6 +57,7 @@ from .region import (
     robust_polyhedron,
     static_polygon,
 )
+from .sampling import SamplingResult, naive_classify, sample_validation
 from .stance import ComBall, Stance
 from .testing import ClassificationResult, classify_points
 
@@ -65,6 +76,7 @@ __all__ = [
     "Polyhedron",
     "Region",
     "RobustRegionError",
+    "SamplingResult",
     "SolverError",
     "Stance",
     "UnboundedRegionError",
@@ -73,13 +85,20 @@ __all__ = [
     "classify_points",
     "equilibrium_slack",
     "explicit",
+    "interpolate_keypoints",
     "is_in_equilibrium",
     "load_region",
     "load_stance",
     "lozenge",
+    "minkowski_combination",
+    "morph_polyhedra",
+    "naive_classify",
+    "polyhedron_from_halfspaces",
+    "polyhedron_from_vertices",
     "robust_polygon",
     "robust_polyhedron",
     "robustness_margin",
+    "sample_validation",
     "save_region",
     "save_stance",
     "signed_distance",
