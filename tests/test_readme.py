@@ -1,0 +1,16 @@
+"""The README's API tour runs as written (so the docs cannot rot)."""
+
+import re
+from pathlib import Path
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def test_region_tour_runs(tmp_path, monkeypatch, capsys):
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), re.S)
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    exec(blocks[0], namespace)  # noqa: S102 - our own documentation
+    assert namespace["result"].mask.shape == (10**6,)
+    assert namespace["P"].measure_inner > 0.44
+    assert (tmp_path / "P.png").stat().st_size > 10_000
