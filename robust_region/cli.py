@@ -32,6 +32,9 @@ from .exceptions import FormatError, InvalidInputError, RobustRegionError
 EXIT_INPUT = 2
 EXIT_FAILURE = 1
 
+TOL_HELP = "relative area gap (A_out - A_in) / A_in"
+ITER_HELP = "maximum refinement iterations (default 500)"
+
 
 def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("stance", type=Path, help="stance JSON file")
@@ -241,8 +244,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     static = sub.add_parser("static", help="2D static stability polygon")
     _add_common(static)
-    static.add_argument("--tol", type=float, default=1e-3)
-    static.add_argument("--max-iter", type=int, default=500)
+    static.add_argument(
+        "--tol", type=float, default=1e-3, help=TOL_HELP + " (default 1e-3)"
+    )
+    static.add_argument("--max-iter", type=int, default=500, help=ITER_HELP)
     static.add_argument("--out", type=Path, required=True)
     static.set_defaults(func=_cmd_static)
 
@@ -250,19 +255,32 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(robust)
     _add_g_options(robust, bounds=True)
     robust.add_argument(
-        "--method", choices=("recursive", "prisms"), default="recursive"
+        "--method",
+        choices=("recursive", "prisms"),
+        default="recursive",
+        help="Algorithm 1 (default) or the intersection of prisms",
     )
-    robust.add_argument("--tol", type=float, default=1e-2)
-    robust.add_argument("--max-iter", type=int, default=500)
+    robust.add_argument(
+        "--tol",
+        type=float,
+        default=1e-2,
+        help="relative volume gap (V_out - V_in) / V_in; for prisms, the "
+        "area gap of each base polygon (default 1e-2)",
+    )
+    robust.add_argument("--max-iter", type=int, default=500, help=ITER_HELP)
     robust.add_argument("--out", type=Path, required=True)
     robust.set_defaults(func=_cmd_robust)
 
     robust2d = sub.add_parser("robust2d", help="robust polygon at a height")
     _add_common(robust2d)
     _add_g_options(robust2d, bounds=False)
-    robust2d.add_argument("--height", type=float, required=True)
-    robust2d.add_argument("--tol", type=float, default=1e-3)
-    robust2d.add_argument("--max-iter", type=int, default=500)
+    robust2d.add_argument(
+        "--height", type=float, required=True, help="CoM height [m]"
+    )
+    robust2d.add_argument(
+        "--tol", type=float, default=1e-3, help=TOL_HELP + " (default 1e-3)"
+    )
+    robust2d.add_argument("--max-iter", type=int, default=500, help=ITER_HELP)
     robust2d.add_argument("--out", type=Path, required=True)
     robust2d.set_defaults(func=_cmd_robust2d)
 
