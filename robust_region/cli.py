@@ -222,13 +222,17 @@ def _cmd_margin(args: argparse.Namespace) -> int:
                     "com": com.tolist(),
                     "margin": margin,
                     "static_margin": static,
-                    "units": "m/s^2 (margin), N (static_margin)",
+                    "units": "m/s^2 (margin), m (static_margin: signed "
+                    "distance to the static polygon's boundary)",
                 }
             )
         )
     else:
         print(f"robustness margin: {margin:.6g} m/s^2")
-        print(f"static friction margin: {static:.6g} N")
+        print(
+            f"static margin (distance to the static polygon's boundary): "
+            f"{static:.6g} m"
+        )
     return 0
 
 
