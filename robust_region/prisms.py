@@ -139,10 +139,19 @@ def prism_intersection(
             )
         )
     result: dict[str, Any] = {}
-    for name, rows in (("inner", inner_rows), ("outer", outer_rows)):
-        A = np.vstack([r[0] for r in rows])
-        b = np.concatenate([r[1] for r in rows])
-        result[name] = polyhedron_from_halfspaces(A, b)
+    stacked = {
+        name: (
+            np.vstack([r[0] for r in rows]),
+            np.concatenate([r[1] for r in rows]),
+        )
+        for name, rows in (("inner", inner_rows), ("outer", outer_rows))
+    }
+    result["inner"] = polyhedron_from_halfspaces(*stacked["inner"])
+    # The inner polytope's centroid is strictly inside the outer one (which
+    # contains it): no second Chebyshev LP.
+    result["outer"] = polyhedron_from_halfspaces(
+        *stacked["outer"], interior_point=result["inner"].centroid
+    )
     end = time.perf_counter()
     result.update(
         bases=bases,
