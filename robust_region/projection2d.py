@@ -43,22 +43,24 @@ class _Support:
     direction: np.ndarray
     point: np.ndarray
     offset: float
+    xy: tuple[float, float] = (0.0, 0.0)  # ``point`` as floats (fast path)
+    dxy: tuple[float, float] = (0.0, 0.0)  # ``direction`` as floats
 
 
-def _line_intersection(a: _Support, b: _Support) -> np.ndarray | None:
-    (a0, a1), (b0, b1) = a.direction, b.direction
+def _line_intersection(a: _Support, b: _Support) -> tuple[float, float] | None:
+    (a0, a1), (b0, b1) = a.dxy, b.dxy
     det = a0 * b1 - a1 * b0
     if abs(det) < 1e-14:
         return None
-    return np.array(
-        [
-            (a.offset * b1 - a1 * b.offset) / det,
-            (a0 * b.offset - a.offset * b0) / det,
-        ]
+    return (
+        (a.offset * b1 - a1 * b.offset) / det,
+        (a0 * b.offset - a.offset * b0) / det,
     )
 
 
-def _triangle_area(a: np.ndarray, w: np.ndarray, b: np.ndarray) -> float:
+def _triangle_area(
+    a: tuple[float, float], w: tuple[float, float], b: tuple[float, float]
+) -> float:
     return 0.5 * abs(
         (w[0] - a[0]) * (b[1] - a[1]) - (w[1] - a[1]) * (b[0] - a[0])
     )
@@ -135,9 +137,10 @@ class RecursiveProjection2D:
         self.support_time += time.perf_counter() - start
         self.support_calls += 1
         dx, dy = float(direction[0]), float(direction[1])
+        px, py = float(point[0]), float(point[1])
         angle = math.atan2(dy, dx) % (2 * math.pi)
-        offset = dx * float(point[0]) + dy * float(point[1])
-        return _Support(angle, direction, point, offset)
+        offset = dx * px + dy * py
+        return _Support(angle, direction, point, offset, (px, py), (dx, dy))
 
     def _points(self) -> np.ndarray:
         return np.array([s.point for s in self.supports])
@@ -152,14 +155,14 @@ class RecursiveProjection2D:
         """Area of the uncertainty triangle between supports i and i+1."""
         a = self.supports[i]
         b = self.supports[(i + 1) % len(self.supports)]
-        dx = a.point[0] - b.point[0]
-        dy = a.point[1] - b.point[1]
+        dx = a.xy[0] - b.xy[0]
+        dy = a.xy[1] - b.xy[1]
         if dx * dx + dy * dy <= self.point_tol**2:
             return 0.0
         w = _line_intersection(a, b)
         if w is None:
             return 0.0
-        return _triangle_area(a.point, w, b.point)
+        return _triangle_area(a.xy, w, b.xy)
 
     def _flat(self) -> bool:
         centered = self._points() - self._points().mean(axis=0)
@@ -187,12 +190,12 @@ class RecursiveProjection2D:
     @property
     def outer_area(self) -> float:
         """Area of the outer approximation [m^2]."""
-        return self.inner_area + float(np.sum(self._areas))
+        return self.inner_area + math.fsum(self._areas)
 
     @property
     def relative_gap(self) -> float:
         """:math:`(A_{out} - A_{in}) / A_{in}` [-]."""
-        return float(np.sum(self._areas)) / max(self.inner_area, 1e-300)
+        return math.fsum(self._areas) / max(self.inner_area, 1e-300)
 
     def step(self, direction: npt.ArrayLike | None = None) -> None:
         """One iteration: query the normal of the largest triangle's edge.
@@ -255,7 +258,7 @@ class RecursiveProjection2D:
                 the initial ones).
         """
         while self.iterations < max_iter:
-            gap = float(np.sum(self._areas))
+            gap = math.fsum(self._areas)
             if gap <= abs_tol or gap <= tol * self.inner_area:
                 break
             self.step()
@@ -266,11 +269,11 @@ class RecursiveProjection2D:
 
     def outer(self) -> Polygon:
         """Outer approximation: vertices are the triangles' apexes."""
-        vertices = []
+        vertices: list[tuple[float, float]] = []
         n = len(self.supports)
         for i in range(n):
             a, b = self.supports[i], self.supports[(i + 1) % n]
-            vertices.append(a.point)
+            vertices.append(a.xy)
             if self._areas[i] > 0.0:
                 w = _line_intersection(a, b)
                 if w is not None:
