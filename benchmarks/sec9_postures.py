@@ -22,6 +22,8 @@ from typing import Any
 
 from common import output_dir, print_rows, quick_flag, row, write_json
 
+from posegen.compare import paper_claims
+
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 SCENARIOS = ("talos_feet", "talos_feet_hand", "talos_foot_hand")
 TIMEOUT = 300.0  # per scenario [s]
@@ -72,51 +74,6 @@ def run_scenario(name: str, out: Path, timeout: float) -> dict[str, Any]:
     return entry
 
 
-def paper_claims(entries: list[dict[str, Any]]) -> list[str]:
-    """Check the claims of section IX-B on the comparison numbers.
-
-    Claims: R moves the CoM away from the edges of the static polygon,
-    lowers it, and spreads the normal forces more evenly (lower
-    std/mean).
-
-    Returns:
-        One Markdown bullet per claim with the count of scenarios that
-        confirm it.
-    """
-    done = [e["comparison"] for e in entries if "comparison" in e]
-    if not done:
-        return []
-    checks = {
-        "CoM farther from the static polygon's edges": lambda s, r: (
-            r["static_distance"] > s["static_distance"]
-        ),
-        "CoM lower": lambda s, r: r["com_height"] < s["com_height"],
-        "normal forces more evenly spread (std/mean)": lambda s, r: (
-            r["force_spread"] < s["force_spread"]
-        ),
-    }
-    lines = []
-    for claim, test in checks.items():
-        yes = [
-            c["scenario"]
-            for c in done
-            if test(c["static"], c["robust_posture"])
-        ]
-        verdict = (
-            "confirmed"
-            if len(yes) == len(done)
-            else "refuted"
-            if not yes
-            else "partly confirmed"
-        )
-        lines.append(
-            f"- {claim}: {verdict} ({len(yes)} of {len(done)} scenarios"
-            + (f": {', '.join(yes)}" if yes and len(yes) < len(done) else "")
-            + ")"
-        )
-    return lines
-
-
 def main(quick: bool = False) -> dict[str, Any]:
     out = output_dir() / "sec9"
     names = SCENARIOS[:1] if quick else SCENARIOS
@@ -136,7 +93,9 @@ def main(quick: bool = False) -> dict[str, Any]:
         "scenarios": entries,
         "ok": sum(e["status"] == "ok" for e in entries),
         "rows": rows,
-        "claims": paper_claims(entries),
+        "claims": paper_claims(
+            [e["comparison"] for e in entries if "comparison" in e]
+        ),
     }
     write_json("sec9_postures", result)
     print_rows("Section IX: postures", rows)

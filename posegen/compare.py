@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -145,3 +146,51 @@ def compare_scenario(
         static_metrics=posture_metrics(static, regions),
         robust_metrics=posture_metrics(robust, regions),
     )
+
+
+def paper_claims(tables: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Check the claims of section IX-B on comparison tables.
+
+    Claims: R moves the CoM away from the edges of the static polygon,
+    lowers it, and spreads the normal forces more evenly (lower
+    std/mean of the normal forces).
+
+    Args:
+        tables: :meth:`Comparison.to_dict` documents (or the
+            ``comparison.json`` files of ``posegen compare``).
+
+    Returns:
+        One Markdown bullet per claim with the scenarios that confirm it.
+    """
+    done = list(tables)
+    if not done:
+        return []
+    checks = {
+        "CoM farther from the static polygon's edges": lambda s, r: (
+            r["static_distance"] > s["static_distance"]
+        ),
+        "CoM lower": lambda s, r: r["com_height"] < s["com_height"],
+        "normal forces more evenly spread (std/mean)": lambda s, r: (
+            r["force_spread"] < s["force_spread"]
+        ),
+    }
+    lines = []
+    for claim, test in checks.items():
+        yes = [
+            c["scenario"]
+            for c in done
+            if test(c["static"], c["robust_posture"])
+        ]
+        verdict = (
+            "confirmed"
+            if len(yes) == len(done)
+            else "refuted"
+            if not yes
+            else "partly confirmed"
+        )
+        lines.append(
+            f"- {claim}: {verdict} ({len(yes)} of {len(done)} scenarios"
+            + (f": {', '.join(yes)}" if yes and len(yes) < len(done) else "")
+            + ")"
+        )
+    return lines

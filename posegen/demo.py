@@ -187,6 +187,8 @@ def _report(
     elapsed: float,
 ) -> str:
     """Markdown report of the demo."""
+    from .compare import paper_claims
+
     lines = [
         "# posegen demo: static (S) versus robust (R) postures",
         "",
@@ -198,6 +200,10 @@ def _report(
         table.rstrip(),
         "",
     ]
+    claims = paper_claims([case.comparison.to_dict() for case in cases])
+    if claims:
+        lines += ["The paper's claims (section IX-B), checked:", ""]
+        lines += [*claims, ""]
     for case in cases:
         lines += [f"## {case.name}", ""]
         rel = Path(case.name)
