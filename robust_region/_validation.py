@@ -48,7 +48,13 @@ def as_vector(field: str, value: Any, size: int) -> np.ndarray:
     return frozen(array)
 
 
-def as_matrix(field: str, value: npt.ArrayLike, columns: int) -> np.ndarray:
+def as_matrix(
+    field: str,
+    value: npt.ArrayLike,
+    columns: int,
+    *,
+    allow_empty: bool = False,
+) -> np.ndarray:
     """Convert ``value`` to a finite float matrix with ``columns`` columns.
 
     Args:
@@ -56,9 +62,11 @@ def as_matrix(field: str, value: npt.ArrayLike, columns: int) -> np.ndarray:
         value: Array-like input of shape ``(n, columns)`` (a single vector
             of length ``columns`` is accepted as one row).
         columns: Expected number of columns.
+        allow_empty: Accept zero rows.
 
     Returns:
-        A new read-only float64 array of shape ``(n, columns)``, n >= 1.
+        A new read-only float64 array of shape ``(n, columns)``, n >= 1
+        unless ``allow_empty``.
 
     Raises:
         InvalidInputError: Wrong shape, empty, or non-finite entries.
@@ -70,10 +78,8 @@ def as_matrix(field: str, value: npt.ArrayLike, columns: int) -> np.ndarray:
     if array.ndim == 1 and array.shape == (columns,):
         array = array[None, :]
     if array.ndim != 2 or array.shape[1] != columns:
-        raise InvalidInputError(
-            field, value, f"expected an array of shape (n, {columns})"
-        )
-    if array.shape[0] == 0:
+        raise InvalidInputError(field, value, f"expected shape (n, {columns})")
+    if array.shape[0] == 0 and not allow_empty:
         raise InvalidInputError(field, value, "at least one row is needed")
     if not np.all(np.isfinite(array)):
         raise InvalidInputError(field, value, "non-finite entries")

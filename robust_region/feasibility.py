@@ -98,10 +98,7 @@ def is_in_equilibrium(
         **solver_options: Clarabel settings.
     """
     c = as_vector("com", com, 3)
-    ball = stance.com_ball
-    if ball is not None and (
-        np.linalg.norm(c - ball.center) > ball.radius + ball_tol
-    ):
+    if not stance.in_com_ball(c, ball_tol)[0]:
         return False
     slack = equilibrium_slack(stance, c, accelerations, **solver_options)
     return bool(slack >= -tol)

@@ -37,6 +37,7 @@ import numpy as np
 import numpy.typing as npt
 from tqdm import tqdm
 
+from ._validation import as_matrix
 from .exceptions import (
     EmptyRegionError,
     GeometryError,
@@ -114,15 +115,6 @@ class SamplingResult:
         return int(np.count_nonzero(self.mask))
 
 
-def _check_points(points: npt.ArrayLike) -> np.ndarray:
-    X = np.atleast_2d(np.asarray(points, dtype=float))
-    if X.ndim != 2 or X.shape[1] != 3:
-        raise InvalidInputError("points", X, "expected shape (N, 3)")
-    if not np.all(np.isfinite(X)):
-        raise InvalidInputError("points", X, "non-finite entries")
-    return X
-
-
 def naive_slacks(
     stance: Stance,
     points: npt.ArrayLike,
@@ -160,18 +152,14 @@ def naive_slacks(
     Raises:
         SolverError: The solver fails at a point, also on a fresh problem.
     """
-    X = _check_points(points)
+    X = as_matrix("points", points, 3, allow_empty=True)
     gs = (
         None
         if accelerations is None
         else as_acceleration_set(accelerations).accelerations
     )
     slacks = np.full(X.shape[0], -np.inf)
-    ball = stance.com_ball
-    inside = np.ones(X.shape[0], dtype=bool)
-    if ball is not None:
-        distance = np.linalg.norm(X - ball.center, axis=1)
-        inside = distance <= ball.radius + ball_tol
+    inside = stance.in_com_ball(X, ball_tol)
     base = build_feasibility_problem(stance, np.zeros(3), gs)
     b0 = np.asarray(base.conic.b, dtype=float)
     M = np.column_stack(
@@ -327,11 +315,7 @@ def sample_validation(
         progress=progress,
         **solver_options,
     )
-    ball = stance.com_ball
-    n_solved = int(n_samples)
-    if ball is not None:
-        distance = np.linalg.norm(points - ball.center, axis=1)
-        n_solved = int(np.count_nonzero(distance <= ball.radius + BALL_TOL))
+    n_solved = int(np.count_nonzero(stance.in_com_ball(points, BALL_TOL)))
     robust = points[mask]
     if robust.shape[0] < 4:
         raise TooFewSamplesError(robust.shape[0], int(n_samples))

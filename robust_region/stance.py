@@ -54,6 +54,19 @@ class ComBall:
             self, "radius", as_positive(f"{field_prefix}.radius", radius)
         )
 
+    def contains(self, points: npt.ArrayLike, tol: float = 0.0) -> np.ndarray:
+        """Vectorized :math:`\\|c - c_0\\| \\le R + tol`.
+
+        Args:
+            points: CoM positions, shape (N, 3) or (3,) [m].
+            tol: Accepted distance outside the ball [m].
+
+        Returns:
+            Boolean mask of shape (N,) (0-d for one point).
+        """
+        pts = np.asarray(points, dtype=float)
+        return np.linalg.norm(pts - self.center, axis=-1) <= self.radius + tol
+
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, ComBall):
             return NotImplemented
@@ -204,6 +217,23 @@ class Stance:
     def weight(self) -> float:
         """Robot weight :math:`m \\|g\\|` [N]."""
         return self.mass * float(np.linalg.norm(self.gravity))
+
+    def in_com_ball(
+        self, points: npt.ArrayLike, tol: float = 0.0
+    ) -> np.ndarray:
+        """Which CoMs lie in the CoM ball (all of them without a ball).
+
+        Args:
+            points: CoM positions, shape (N, 3) [m].
+            tol: Accepted distance outside the ball [m].
+
+        Returns:
+            Boolean mask of shape (N,).
+        """
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        if self.com_ball is None:
+            return np.ones(len(pts), dtype=bool)
+        return self.com_ball.contains(pts, tol)
 
     @property
     def is_bounded_by_safeguards(self) -> bool:

@@ -30,6 +30,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.spatial
 
+from ._validation import as_matrix
 from .exceptions import EmptyRegionError, InfeasibleError, InvalidInputError
 from .projection2d import RecursiveProjection2D
 from .region import as_acceleration_set
@@ -83,24 +84,6 @@ class ClassificationResult:
         )
 
 
-def _check_points(points: npt.ArrayLike) -> np.ndarray:
-    pts = np.asarray(points, dtype=float)
-    if pts.ndim == 1:
-        pts = pts[None, :]
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise InvalidInputError("points", pts.shape, "expected shape (N, 3)")
-    if not np.all(np.isfinite(pts)):
-        raise InvalidInputError("points", "...", "non-finite coordinates")
-    return pts
-
-
-def _in_ball(stance: Stance, points: np.ndarray) -> np.ndarray:
-    ball = stance.com_ball
-    if ball is None:
-        return np.ones(len(points), dtype=bool)
-    return np.linalg.norm(points - ball.center, axis=1) <= ball.radius
-
-
 def _incremental(
     stance: Stance,
     gs: np.ndarray,
@@ -145,7 +128,7 @@ def _incremental(
     planes = [directions]
     offsets = [np.einsum("ij,ij->i", directions, np.array(support))]
     mask = np.zeros(len(points), dtype=bool)
-    pending = np.flatnonzero(_in_ball(stance, points))
+    pending = np.flatnonzero(stance.in_com_ball(points))
     counts = [0, len(points) - len(pending)]
     stages = []
     refinements = 0
@@ -217,7 +200,7 @@ def _prisms(
             mask = np.zeros(len(points), dtype=bool)
             return mask, calls, [], [0, len(points), 0]
     mask = np.zeros(len(points), dtype=bool)
-    pending = np.flatnonzero(_in_ball(stance, points))
+    pending = np.flatnonzero(stance.in_com_ball(points))
     counts = [0, len(points) - len(pending)]
     stages = []
     projected = [points[:, :2] - np.outer(points[:, 2], a[:2]) for a in axes]
@@ -296,13 +279,13 @@ def classify_points(
     """
     start = time.perf_counter()
     G = as_acceleration_set(accelerations)
-    pts = _check_points(points)
+    pts = as_matrix("points", points, 3, allow_empty=True)
     generator = np.random.default_rng(rng)
     if method == "naive":
         from .sampling import naive_classify
 
         mask = naive_classify(stance, pts, G, **solver_options)
-        n_ball = int((~_in_ball(stance, pts)).sum())
+        n_ball = int((~stance.in_com_ball(pts)).sum())
         return ClassificationResult(
             mask=mask,
             method="naive",

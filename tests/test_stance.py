@@ -97,3 +97,11 @@ def test_from_arrays_and_equality():
         Stance.from_arrays(
             1, (0, 0, -1), [(0, 0, 0)] * 2, [(0, 0, 1)] * 2, [0.5, 0.0]
         )
+
+
+def test_com_ball_membership():
+    s = make(com_ball=ComBall((0, 0, 1), 0.5))
+    pts = [(0, 0, 1), (0, 0, 1.5), (0, 0, 1.6), (0.3, 0.4, 1.0)]
+    assert s.in_com_ball(pts).tolist() == [True, True, False, True]
+    assert s.in_com_ball(pts, tol=0.2).tolist() == [True] * 4
+    assert make().in_com_ball(pts).all()  # no ball: no bound
