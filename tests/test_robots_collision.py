@@ -168,35 +168,51 @@ def _geometry_points(geometry_object: pin.GeometryObject) -> np.ndarray:
     raise AssertionError(f"untested geometry {type(geometry).__name__}")
 
 
+def _object_capsules(robot):
+    capsules = fit_capsules(robot)
+    objects = robot.collision_model.geometryObjects
+    groups = {k: [] for k in range(len(objects))}
+    for capsule in capsules:
+        groups[capsule.geometry].append(capsule)
+    return [(objects[k], group) for k, group in groups.items()]
+
+
 def test_capsules_contain_geometry(robot):
     capsules = fit_capsules(robot)
     objects = robot.collision_model.geometryObjects
-    assert len(capsules) == len(objects)
-    for capsule, geometry_object in zip(capsules, objects):
-        assert isinstance(capsule, Capsule)
-        assert capsule.name == geometry_object.name
-        assert capsule.parent_joint == geometry_object.parentJoint
+    assert len(capsules) >= len(objects)
+    for geometry_object, group in _object_capsules(robot):
+        assert group, geometry_object.name
+        assert [c.part for c in group] == list(range(len(group)))
         placement = geometry_object.placement
         points = _geometry_points(geometry_object)
         in_joint = points @ placement.rotation.T + placement.translation
-        excess = capsule.distances(in_joint) - capsule.radius
-        assert excess.max() <= CONTAINMENT_TOLERANCE, capsule.name
+        excess = np.min(
+            [c.distances(in_joint) - c.radius for c in group], axis=0
+        )
+        for capsule in group:
+            assert isinstance(capsule, Capsule)
+            assert capsule.name == geometry_object.name
+            assert capsule.parent_joint == geometry_object.parentJoint
+        assert excess.max() <= CONTAINMENT_TOLERANCE, geometry_object.name
 
 
 def test_capsules_beat_bounding_spheres(robot):
     # Each capsule is no bigger than the sphere centred on the bounding box
-    # of its points that contains them all (a trivially valid capsule).
-    capsules = fit_capsules(robot)
-    for capsule, geometry_object in zip(
-        capsules, robot.collision_model.geometryObjects
-    ):
+    # of its object's points that contains them all.
+    for geometry_object, group in _object_capsules(robot):
         placement = geometry_object.placement
         points = _geometry_points(geometry_object)
         in_joint = points @ placement.rotation.T + placement.translation
         center = 0.5 * (in_joint.min(axis=0) + in_joint.max(axis=0))
         radius = np.linalg.norm(in_joint - center, axis=1).max()
         sphere_volume = 4.0 / 3.0 * np.pi * radius**3
-        assert capsule.volume <= sphere_volume * (1 + 1e-6), capsule.name
+        # Cylinders are covered through a circumscribed 32-gon prism,
+        # 0.5 % wider: allow for it.
+        cylinder = isinstance(geometry_object.geometry, coal.Cylinder)
+        slack = 2e-2 if cylinder else 1e-4  # excess-first fit, not volume
+        for capsule in group:
+            assert capsule.volume <= sphere_volume * (1 + slack), capsule.name
 
 
 def test_capsules_cached(robot):
@@ -207,9 +223,16 @@ def test_capsule_pairs(robot):
     pairs = capsule_pairs(robot)
     assert pairs == robot.capsule_pairs
     capsules = fit_capsules(robot)
-    assert len(pairs) == len(robot.collision_pairs)
-    for (i, j), (first, second) in zip(pairs, robot.collision_pairs):
-        assert (capsules[i].name, capsules[j].name) == (first, second)
+    expected = {
+        (i, j)
+        for first, second in robot.collision_pairs
+        for i, ci in enumerate(capsules)
+        if ci.name == first
+        for j, cj in enumerate(capsules)
+        if cj.name == second
+    }
+    assert len(pairs) == len(set(pairs)) == len(expected)
+    assert set(pairs) == expected
 
 
 def test_fit_capsule_to_points_segment():
