@@ -17,6 +17,7 @@ Example:
 from .catalog import list_robots
 from .collision import CollisionReport, PairDistance, check_collisions
 from .exceptions import (
+    InvalidSurfaceError,
     PostureAdjustmentError,
     RobotDataNotFoundError,
     RobotsError,
@@ -30,12 +31,18 @@ from .exceptions import (
 )
 from .loader import RobotModel, load_robot
 from .primitives import Capsule, capsule_pairs, fit_capsules
-from .surfaces import ContactSurface, surface_placement
+from .surfaces import (
+    ContactSurface,
+    custom_surface,
+    planar_surface,
+    surface_placement,
+)
 
 __all__ = [
     "Capsule",
     "CollisionReport",
     "ContactSurface",
+    "InvalidSurfaceError",
     "PairDistance",
     "PostureAdjustmentError",
     "RobotDataNotFoundError",
@@ -50,8 +57,10 @@ __all__ = [
     "UnsupportedGeometryError",
     "capsule_pairs",
     "check_collisions",
+    "custom_surface",
     "fit_capsules",
     "list_robots",
     "load_robot",
+    "planar_surface",
     "surface_placement",
 ]

@@ -9,8 +9,24 @@ Hand contacts (all robots) are *point* contacts at the tip of the rigid
 hand along its distal axis, the axis pointing from the wrist towards the
 fingers: the frame and the axis (expressed in that frame) are listed here
 and were checked against the forearm direction (elbow to wrist) at the
-neutral posture (``tests/test_robots.py`` checks it again). Forearms are
-not modelled as contacts.
+neutral posture (``tests/test_robots.py`` checks it again).
+
+Planar faces (all robots, see :func:`robots.surfaces.planar_surface`) are
+listed as :class:`FaceSpec`: a link frame, the direction the face looks at
+in that frame (*outward*, from the robot to the environment; the surface
+z axis is its opposite), the direction of the rectangle's length, and the
+largest rectangle. They are built at the reference posture.
+
+* **Palms** (``left_palm``, ``right_palm``): the side the fingers curl
+  towards and the thumb (or talos's single finger) is on; with the arms
+  hanging it faces the thigh (talos, g1). The supporting plane also
+  supports the fingers, so on the three robots it rests on the curled
+  fingers or the thumb and the contact rectangle is small (1-2 cm).
+* **Forearms** (``left_forearm``, ``right_forearm``): the forearm link's
+  face looking the same way as the palm when the wrist joints are at
+  zero, i.e. the underside when leaning on the forearms palms down.
+* **Knees** (``left_knee``, ``right_knee``): the front (+x) of the shin
+  link, restricted to a band just below the knee joint along the shin.
 
 icub is not in the catalog: its collision meshes (``icub_simple_collision_*``
 COLLADA files) load misplaced in Pinocchio/coal (thighs horizontal, feet
@@ -59,6 +75,35 @@ class HandSpec:
 
 
 @dataclass(frozen=True)
+class FaceSpec:
+    """Where a planar contact face (palm, forearm, knee) is attached.
+
+    See :func:`robots.surfaces.planar_surface` for the construction.
+
+    Attributes:
+        name: Surface name, e.g. ``"left_palm"``.
+        frame: Pinocchio frame of the link carrying the face.
+        outward_axis: Direction the face looks at, from the link towards the
+            environment, in ``frame``; the surface z axis is its opposite.
+        length_axis: Direction of the contact rectangle's length (surface x
+            axis) in ``frame``.
+        size: Largest length and width of the contact rectangle [m].
+        descendants: Also support the links below ``frame`` (fingers).
+        region: Bounds [m] on the coordinate along ``length_axis`` (from
+            ``frame``'s origin) of the part of the face the rectangle is
+            taken from, or None for the whole face.
+    """
+
+    name: str
+    frame: str
+    outward_axis: tuple[float, float, float]
+    length_axis: tuple[float, float, float]
+    size: tuple[float, float]
+    descendants: bool = False
+    region: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True)
 class RobotDescription:
     """Files and contact frames of one catalog robot.
 
@@ -71,6 +116,9 @@ class RobotDescription:
             adjacency and contacts at the reference posture).
         feet: Left and right foot surfaces.
         hands: Left and right hand contacts.
+        palms: Left and right palm faces.
+        forearms: Left and right forearm faces.
+        knees: Left and right knee faces (front of the shin).
         standing_joints: Joint angles [rad] of a standing posture to build
             when the SRDF has no ``half_sitting``; unlisted joints are at 0.
             The base placement is then computed so both soles lie flat on
@@ -82,8 +130,50 @@ class RobotDescription:
     srdf_relpath: str | None
     feet: tuple[FootSpec, FootSpec]
     hands: tuple[HandSpec, HandSpec]
+    palms: tuple[FaceSpec, ...] = ()
+    forearms: tuple[FaceSpec, ...] = ()
+    knees: tuple[FaceSpec, ...] = ()
     standing_joints: Mapping[str, float] = field(
         default_factory=lambda: MappingProxyType({})
+    )
+
+    @property
+    def faces(self) -> tuple[FaceSpec, ...]:
+        """All planar faces: palms, forearms and knees."""
+        return self.palms + self.forearms + self.knees
+
+
+#: Largest contact rectangles (length, width) [m]; the geometry may make
+#: them smaller.
+_PALM_SIZE = (0.05, 0.04)
+_FOREARM_SIZE = (0.08, 0.04)
+_KNEE_SIZE = (0.06, 0.04)
+
+#: The knee rectangle is taken from the top of the shin: this band [m]
+#: below the knee joint, along the shin.
+_KNEE_REGION = (0.0, 0.12)
+
+_UP = (0.0, 0.0, 1.0)
+_DOWN = (0.0, 0.0, -1.0)
+_FORWARD = (1.0, 0.0, 0.0)
+_PLUS_Y = (0.0, 1.0, 0.0)
+_MINUS_Y = (0.0, -1.0, 0.0)
+
+
+def _knees(left: str, right: str) -> tuple[FaceSpec, FaceSpec]:
+    """Knee faces on shin links whose x axis is forward, z up the shin."""
+    return (
+        FaceSpec(
+            "left_knee", left, _FORWARD, _DOWN, _KNEE_SIZE, region=_KNEE_REGION
+        ),
+        FaceSpec(
+            "right_knee",
+            right,
+            _FORWARD,
+            _DOWN,
+            _KNEE_SIZE,
+            region=_KNEE_REGION,
+        ),
     )
 
 
@@ -123,6 +213,47 @@ _CATALOG: Mapping[str, RobotDescription] = MappingProxyType(
                 HandSpec("left_hand", "left_rubber_hand", (1.0, 0.0, 0.0)),
                 HandSpec("right_hand", "right_rubber_hand", (1.0, 0.0, 0.0)),
             ),
+            # The rubber hand (visual geometry only) extends along +x with
+            # the thumb on +z; its fingers curl towards -y (left hand) and
+            # +y (right hand, mirrored): that is the palm side, facing the
+            # thigh with the arm hanging.
+            palms=(
+                FaceSpec(
+                    "left_palm",
+                    "left_rubber_hand",
+                    _MINUS_Y,
+                    _FORWARD,
+                    _PALM_SIZE,
+                    descendants=True,
+                ),
+                FaceSpec(
+                    "right_palm",
+                    "right_rubber_hand",
+                    _PLUS_Y,
+                    _FORWARD,
+                    _PALM_SIZE,
+                    descendants=True,
+                ),
+            ),
+            # The elbow link is the forearm, elbow to wrist along +x; the
+            # palm's side at zero wrist angles is -y (left), +y (right).
+            forearms=(
+                FaceSpec(
+                    "left_forearm",
+                    "left_elbow_link",
+                    _MINUS_Y,
+                    _FORWARD,
+                    _FOREARM_SIZE,
+                ),
+                FaceSpec(
+                    "right_forearm",
+                    "right_elbow_link",
+                    _PLUS_Y,
+                    _FORWARD,
+                    _FOREARM_SIZE,
+                ),
+            ),
+            knees=_knees("left_knee_link", "right_knee_link"),
             standing_joints=_G1_STANDING,
         ),
         "romeo": RobotDescription(
@@ -137,6 +268,46 @@ _CATALOG: Mapping[str, RobotDescription] = MappingProxyType(
                 HandSpec("left_hand", "l_gripper", (1.0, 0.0, 0.0)),
                 HandSpec("right_hand", "r_gripper", (1.0, 0.0, 0.0)),
             ),
+            # The hand body (l_wrist / r_wrist) is a flat paddle along +x;
+            # the fingers curl towards -z and the thumb hangs on -z, on both
+            # hands (not mirrored): the palm is the -z side.
+            palms=(
+                FaceSpec(
+                    "left_palm",
+                    "l_wrist",
+                    _DOWN,
+                    _FORWARD,
+                    _PALM_SIZE,
+                    descendants=True,
+                ),
+                FaceSpec(
+                    "right_palm",
+                    "r_wrist",
+                    _DOWN,
+                    _FORWARD,
+                    _PALM_SIZE,
+                    descendants=True,
+                ),
+            ),
+            # The elbow yaw link is the forearm, elbow to wrist along +x; the
+            # palm's side at zero wrist angles is its -z side.
+            forearms=(
+                FaceSpec(
+                    "left_forearm",
+                    "LElbowYawLink",
+                    _DOWN,
+                    _FORWARD,
+                    _FOREARM_SIZE,
+                ),
+                FaceSpec(
+                    "right_forearm",
+                    "RElbowYawLink",
+                    _DOWN,
+                    _FORWARD,
+                    _FOREARM_SIZE,
+                ),
+            ),
+            knees=_knees("LKneePitchLink", "RKneePitchLink"),
         ),
         "talos": RobotDescription(
             name="talos",
@@ -155,6 +326,50 @@ _CATALOG: Mapping[str, RobotDescription] = MappingProxyType(
                     "right_hand", "gripper_right_base_link", (0.0, 0.0, -1.0)
                 ),
             ),
+            # The gripper hangs along -z; its two coupled fingers are on +y
+            # and close towards -y, where the single (thumb-like) finger is.
+            # The right gripper frame is the left one turned by 180 degrees
+            # about z, so on both hands -y is the medial side (towards the
+            # thigh with the arm hanging): the palm. The broad flat sides
+            # are +-x (front and back of the hand), not used as palms.
+            palms=(
+                FaceSpec(
+                    "left_palm",
+                    "gripper_left_base_link",
+                    _MINUS_Y,
+                    _DOWN,
+                    _PALM_SIZE,
+                    descendants=True,
+                ),
+                FaceSpec(
+                    "right_palm",
+                    "gripper_right_base_link",
+                    _MINUS_Y,
+                    _DOWN,
+                    _PALM_SIZE,
+                    descendants=True,
+                ),
+            ),
+            # arm_*_5_link is the forearm: its frame is at the wrist and it
+            # extends along +z to the elbow. At zero wrist angles the palm
+            # side is -y (left) and +y (right) of this frame.
+            forearms=(
+                FaceSpec(
+                    "left_forearm",
+                    "arm_left_5_link",
+                    _MINUS_Y,
+                    _DOWN,
+                    _FOREARM_SIZE,
+                ),
+                FaceSpec(
+                    "right_forearm",
+                    "arm_right_5_link",
+                    _PLUS_Y,
+                    _DOWN,
+                    _FOREARM_SIZE,
+                ),
+            ),
+            knees=_knees("leg_left_4_link", "leg_right_4_link"),
         ),
     }
 )

@@ -121,3 +121,29 @@ class PostureAdjustmentError(RobotsError):
             f"residual {residual:.3e} exceeds tolerance {tolerance:.1e} "
             "after flattening the soles onto z = 0"
         )
+
+
+class InvalidSurfaceError(RobotsError, ValueError):
+    """A contact surface definition has an invalid value.
+
+    It also derives from :class:`ValueError`, which
+    :class:`robots.ContactSurface` raised before this exception existed.
+
+    Attributes:
+        surface: Name of the surface being defined.
+        field: Name of the offending field (``"points"``, ``"rpy"``, ...).
+        value: The offending value.
+        expected: What a valid value looks like.
+    """
+
+    def __init__(
+        self, surface: str, field: str, value: object, expected: str
+    ) -> None:
+        self.surface = surface
+        self.field = field
+        self.value = value
+        self.expected = expected
+        super().__init__(
+            f"Surface {surface!r} has invalid {field} {value!r}: expected "
+            f"{expected}"
+        )

@@ -16,7 +16,11 @@
    ``inf``, a warning is logged, and its name is listed in
    :attr:`RobotModel.unlimited_effort_joints` (romeo's fingers, for
    instance, have effort limit 0 in the URDF).
-3. Contact surfaces (:mod:`robots.surfaces`): both soles and both hands.
+3. Contact surfaces (:mod:`robots.surfaces`): both soles and both hands;
+   after step 4, the planar faces of the catalog (palms, forearms, knees),
+   measured on the collision geometry (the visual geometry for links that
+   have none, like g1's rubber hands) at the reference posture, since the
+   palms also support the fingers of child joints.
 4. Reference posture ``"half_sitting"``: the SRDF's where it has one,
    otherwise (g1) the catalog's ``standing_joints`` with the base at the
    origin. The SRDF postures do not all stand on z = 0 (romeo's base is at
@@ -58,7 +62,12 @@ from .exceptions import (
     UnknownPostureError,
     UnknownSurfaceError,
 )
-from .surfaces import ContactSurface, foot_surface, hand_surface
+from .surfaces import (
+    ContactSurface,
+    foot_surface,
+    hand_surface,
+    planar_surface,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -500,6 +509,21 @@ def _build(description: RobotDescription) -> RobotModel:
             np.abs(difference[6:]).max(initial=0.0),
         )
         postures[posture_name] = _read_only(q_flat)
+
+    for face in description.faces:
+        surfaces[face.name] = planar_surface(
+            model,
+            collision_model,
+            face.name,
+            face.frame,
+            face.outward_axis,
+            face.length_axis,
+            face.size,
+            descendants=face.descendants,
+            region=face.region,
+            q=postures[REFERENCE_POSTURE],
+            fallback_model=visual_model,
+        )
 
     hulls = tuple(hull_geometry(g) for g in collision_model.geometryObjects)
     pairs = _collision_pairs(

@@ -22,6 +22,29 @@ Hands (kind ``"point"``, 1 point):
     axis through the frame origin. The visual geometry is used because
     some hands (g1's rubber hand) have no collision geometry. The surface
     normal (z axis) is minus the distal axis, pointing back into the arm.
+
+Planar faces (kind ``"surface"``, 4 points): palms, forearms, knees.
+    :func:`planar_surface` builds a face of a link from the direction the
+    face looks at (its *outward* direction ``n``, from the robot to the
+    environment, expressed in the link frame) and the vertices ``V`` of
+    the convex hulls of the link's geometry (and, for hands, of the links
+    below it, the fingers), at a reference configuration:
+
+    * the surface z axis is ``-n`` and the plane z = 0 is the supporting
+      plane ``n . v = max(n . V)`` of the hulls, so every hull vertex has
+      z >= 0: when the face lies flat on a table nothing goes below it;
+    * the *footprint* is the part of one hull within ``max_gap`` of that
+      plane (the slab 0 <= z <= ``max_gap``), projected on the plane, and
+      optionally restricted to a band along the rectangle's length axis
+      (``region``); every point of the footprint is within ``max_gap`` of
+      the hull;
+    * the contact points are the corners of a rectangle centred on the
+      footprint's centroid, of at most the requested size, shrunk until it
+      fits in the footprint; its length runs along ``length_axis``.
+
+Custom surfaces:
+    :func:`custom_surface` builds a user-defined surface from a frame, a
+    placement (position and roll-pitch-yaw) and points, and validates them.
 """
 
 from __future__ import annotations
@@ -35,9 +58,15 @@ import coal
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from .collision import hull_vertices
-from .exceptions import UnknownFrameError, UnsupportedGeometryError
+from .exceptions import (
+    InvalidSurfaceError,
+    UnknownFrameError,
+    UnsupportedGeometryError,
+)
 
 if TYPE_CHECKING:
     from .loader import RobotModel
@@ -49,6 +78,17 @@ SURFACE_KINDS: tuple[str, ...] = ("point", "surface")
 
 #: Tolerance [m] on the coplanarity of sphere contact points.
 COPLANARITY_TOLERANCE = 1e-6
+
+#: Default depth [m] of the footprint of a planar face: its contact points
+#: are at most this far from the link's hull.
+CONTACT_GAP = 5e-3
+
+#: Largest |z| [m] of the points given to :func:`custom_surface`; they are
+#: projected on z = 0.
+PLANARITY_TOLERANCE = 1e-9
+
+#: Chebyshev radius [m] below which a footprint is considered empty.
+_EMPTY_RADIUS = 1e-7
 
 
 @dataclass(frozen=True)
@@ -74,16 +114,31 @@ class ContactSurface:
     kind: str
 
     def __post_init__(self) -> None:
+        """Validate the kind and points, and freeze read-only copies.
+
+        Raises:
+            InvalidSurfaceError: If the kind is unknown, or the points are not
+                a non-empty ``(k, 3)`` array of finite numbers. It derives
+                from :class:`ValueError`.
+        """
         if self.kind not in SURFACE_KINDS:
-            raise ValueError(
-                f"Surface {self.name!r} has kind {self.kind!r}; valid kinds "
-                f"are: {', '.join(repr(k) for k in SURFACE_KINDS)}"
+            raise InvalidSurfaceError(
+                self.name,
+                "kind",
+                self.kind,
+                "one of " + ", ".join(repr(k) for k in SURFACE_KINDS),
             )
         points = np.array(self.points, dtype=float, copy=True)
         if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
-            raise ValueError(
-                f"Surface {self.name!r} has points of shape {points.shape}, "
-                "expected (k, 3) with k >= 1"
+            raise InvalidSurfaceError(
+                self.name,
+                "points shape",
+                points.shape,
+                "(k, 3) with k >= 1",
+            )
+        if not np.all(np.isfinite(points)):
+            raise InvalidSurfaceError(
+                self.name, "points", points.tolist(), "finite numbers"
             )
         points.setflags(write=False)
         # Frozen dataclass: store the read-only copies with object.__setattr__.
@@ -313,6 +368,508 @@ def hand_surface(
         offset=offset,
         points=np.zeros((1, 3)),
         kind="point",
+    )
+
+
+def _unit_vector(
+    surface: str, field: str, vector: Sequence[float]
+) -> np.ndarray:
+    """Normalise a direction, raising our exception when it is invalid.
+
+    Args:
+        surface: Surface name, for the error message.
+        field: Argument name, for the error message.
+        vector: Direction with 3 finite components, not zero.
+
+    Returns:
+        The unit vector.
+
+    Raises:
+        InvalidSurfaceError: If ``vector`` is not a finite non-zero 3-vector.
+    """
+    array = np.asarray(vector, dtype=float)
+    if array.shape != (3,) or not np.all(np.isfinite(array)):
+        raise InvalidSurfaceError(
+            surface, field, tuple(np.ravel(array).tolist()), "3 finite numbers"
+        )
+    norm = float(np.linalg.norm(array))
+    if norm < 1e-12:
+        raise InvalidSurfaceError(
+            surface, field, tuple(array.tolist()), "a non-zero direction"
+        )
+    return array / norm
+
+
+def face_rotation(
+    outward_axis: Sequence[float],
+    length_axis: Sequence[float],
+    name: str = "<face>",
+) -> np.ndarray:
+    """Rotation of a face's surface frame in its link frame.
+
+    The surface z axis is minus the outward direction (so it points from the
+    environment into the robot) and its x axis is the component of
+    ``length_axis`` orthogonal to z.
+
+    Args:
+        outward_axis: Direction the face looks at, from the robot to the
+            environment, in the link frame (normalised here).
+        length_axis: Direction of the rectangle's length in the link frame,
+            not parallel to ``outward_axis``.
+        name: Surface name, for error messages.
+
+    Returns:
+        Rotation matrix whose columns are the surface x, y, z axes expressed
+        in the link frame.
+
+    Raises:
+        InvalidSurfaceError: If an axis is not a finite non-zero 3-vector, or
+            the two axes are parallel.
+    """
+    z_axis = -_unit_vector(name, "outward_axis", outward_axis)
+    length = _unit_vector(name, "length_axis", length_axis)
+    x_axis = length - (length @ z_axis) * z_axis
+    norm = float(np.linalg.norm(x_axis))
+    if norm < 1e-6:
+        raise InvalidSurfaceError(
+            name,
+            "length_axis",
+            tuple(np.asarray(length_axis, dtype=float).tolist()),
+            "a direction not parallel to outward_axis "
+            f"{tuple((-z_axis).tolist())}",
+        )
+    x_axis /= norm
+    return np.column_stack([x_axis, np.cross(z_axis, x_axis), z_axis])
+
+
+def frame_subtree(model: pin.Model, frame_id: int) -> frozenset[int]:
+    """List a frame and the frames below it in the kinematic tree.
+
+    The tree is the one of ``Frame.parentFrame``: body frames, fixed-joint
+    frames and joint frames, so the subtree of a hand's body frame holds
+    the rigidly attached links and the finger links of child joints.
+
+    Args:
+        model: Pinocchio model.
+        frame_id: Index of the root frame.
+
+    Returns:
+        Indices of ``frame_id`` and its descendant frames.
+    """
+    subtree = {frame_id}
+    for index in range(len(model.frames)):
+        chain = []
+        current = index
+        while current not in subtree and current != 0:
+            chain.append(current)
+            parent = model.frames[current].parentFrame
+            if parent == current:
+                break
+            current = parent
+        if current in subtree:
+            subtree.update(chain)
+    return frozenset(subtree)
+
+
+def _link_geometries(
+    model: pin.Model,
+    geometry_models: Sequence[pin.GeometryModel],
+    frame_id: int,
+    descendants: bool,
+) -> tuple[int, list[int]]:
+    """Select the geometry of a link, from the first model that has some.
+
+    Args:
+        model: Pinocchio model.
+        geometry_models: Geometry models to try in order (collision, then
+            visual for links without collision geometry).
+        frame_id: Frame of the link.
+        descendants: Also take the geometry of the frames below the link.
+
+    Returns:
+        The index of the geometry model used in ``geometry_models`` and the
+        indices of the selected geometry objects in it.
+
+    Raises:
+        UnsupportedGeometryError: If no model has geometry on those frames.
+    """
+    frames = frame_subtree(model, frame_id) if descendants else {frame_id}
+    for which, geometry_model in enumerate(geometry_models):
+        selected = [
+            k
+            for k, g in enumerate(geometry_model.geometryObjects)
+            if g.parentFrame in frames
+        ]
+        if selected:
+            return which, selected
+    raise UnsupportedGeometryError(
+        f"<geometry of frame {model.frames[frame_id].name!r}"
+        + (" and its descendants>" if descendants else ">"),
+        "none",
+        ["BVHModelOBBRSS", "Box", "Convex"],
+    )
+
+
+def _polygon_centroid(polygon: np.ndarray) -> np.ndarray:
+    """Centroid of a convex polygon given by its vertices in order.
+
+    Args:
+        polygon: ``(m, 2)`` vertices, counter-clockwise.
+
+    Returns:
+        Area centroid (the vertex mean for degenerate polygons) [m].
+    """
+    x, y = polygon[:, 0], polygon[:, 1]
+    x_next, y_next = np.roll(x, -1), np.roll(y, -1)
+    cross = x * y_next - x_next * y
+    area = 0.5 * cross.sum()
+    if abs(area) < 1e-14:
+        return polygon.mean(axis=0)
+    return np.array(
+        [
+            ((x + x_next) * cross).sum() / (6.0 * area),
+            ((y + y_next) * cross).sum() / (6.0 * area),
+        ]
+    )
+
+
+def _slab_footprint(
+    vertices: np.ndarray,
+    max_gap: float,
+    halfspaces: np.ndarray,
+) -> np.ndarray | None:
+    r"""Project the part of a convex hull near the plane z = 0 onto it.
+
+    The polytope is :math:`\{x \in \mathrm{hull}(V) : z \le g,\ H x \le
+    h\}`; its vertices are found by halfspace intersection from its
+    Chebyshev centre, then projected on z = 0.
+
+    Args:
+        vertices: ``(n, 3)`` hull vertices in the surface frame [m], all
+            with z >= 0.
+        max_gap: Slab thickness :math:`g` [m].
+        halfspaces: ``(r, 4)`` extra halfspaces ``[H | -h]`` (each row
+            ``H x - h <= 0``), e.g. the ``region`` band.
+
+    Returns:
+        ``(m, 2)`` counter-clockwise vertices of the footprint [m], or None
+        when the slab misses the hull or the footprint is degenerate.
+    """
+    try:
+        hull = ConvexHull(vertices)
+    except QhullError:
+        return None  # Flat or degenerate geometry: no volume to project.
+    slab = np.array([[0.0, 0.0, 1.0, -max_gap]])
+    equations = np.vstack([hull.equations, slab, halfspaces])
+    normals, offsets = equations[:, :3], -equations[:, 3]
+    norms = np.linalg.norm(normals, axis=1)
+    # Chebyshev centre: max r s.t. normals x + r |normal| <= offsets.
+    result = linprog(
+        c=[0.0, 0.0, 0.0, -1.0],
+        A_ub=np.column_stack([normals, norms]),
+        b_ub=offsets,
+        bounds=[(None, None)] * 3 + [(0.0, None)],
+        method="highs",
+    )
+    if result.status != 0 or result.x[3] < _EMPTY_RADIUS:
+        return None
+    try:
+        section = HalfspaceIntersection(equations, result.x[:3])
+        footprint = ConvexHull(section.intersections[:, :2])
+    except QhullError:
+        return None
+    return footprint.points[footprint.vertices]
+
+
+def _inscribed_rectangle(
+    polygon: np.ndarray, size: tuple[float, float]
+) -> tuple[np.ndarray, float, float]:
+    """Fit an axis-aligned rectangle in a convex polygon, at its centroid.
+
+    The rectangle is centred on the polygon's centroid. It starts at the
+    requested size; if that does not fit it is shrunk uniformly until it
+    fits, then the side that is not blocked grows back towards its
+    requested half size.
+
+    Args:
+        polygon: ``(m, 2)`` counter-clockwise vertices [m].
+        size: Requested length (x) and width (y) [m].
+
+    Returns:
+        Centre [m], half length [m] and half width [m].
+    """
+    center = _polygon_centroid(polygon)
+    edges = np.roll(polygon, -1, axis=0) - polygon
+    normals = np.column_stack([edges[:, 1], -edges[:, 0]])  # outward (ccw)
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    slack = np.einsum("ij,ij->i", normals, polygon - center)  # >= 0
+    weights = np.abs(normals)
+    half = 0.5 * np.asarray(size, dtype=float)
+    need = weights @ half
+    scale = min(1.0, float(np.min(slack / np.maximum(need, 1e-300))))
+    half = scale * half
+    requested = 0.5 * np.asarray(size, dtype=float)
+    for axis in (0, 1):
+        other = 1 - axis
+        room = slack - weights[:, other] * half[other]
+        blocking = weights[:, axis] > 1e-12
+        limit = np.min(room[blocking] / weights[blocking, axis])
+        half[axis] = max(half[axis], min(requested[axis], float(limit)))
+    return center, float(half[0]), float(half[1])
+
+
+def planar_surface(
+    model: pin.Model,
+    geometry_model: pin.GeometryModel,
+    name: str,
+    frame: str,
+    outward_axis: Sequence[float],
+    length_axis: Sequence[float],
+    size: tuple[float, float],
+    *,
+    descendants: bool = False,
+    region: tuple[float, float] | None = None,
+    q: npt.ArrayLike | None = None,
+    fallback_model: pin.GeometryModel | None = None,
+    max_gap: float = CONTACT_GAP,
+) -> ContactSurface:
+    """Build a rectangular contact face of a link from its hull.
+
+    See the module docstring for the construction. The supporting plane is
+    computed from all the selected geometry; the rectangle lies in the
+    footprint of one geometry object, the one with the largest footprint.
+
+    Args:
+        model: Pinocchio model.
+        geometry_model: Geometry to measure (collision model).
+        name: Surface name, e.g. ``"left_palm"``.
+        frame: Frame of the link the surface is attached to.
+        outward_axis: Direction the face looks at, from the link towards the
+            environment, in ``frame`` (e.g. ``(0, -1, 0)``).
+        length_axis: Direction of the rectangle's length (surface x axis)
+            in ``frame``, not parallel to ``outward_axis``.
+        size: Largest length and width of the rectangle [m].
+        descendants: Also measure the geometry of the links below ``frame``
+            (fingers below a hand), at configuration ``q``.
+        region: Bounds ``(lower, upper)`` [m] on the coordinate along
+            ``length_axis`` (in ``frame``, from its origin) of the footprint
+            the rectangle must lie in, e.g. the top of a shin. The
+            supporting plane still supports all the geometry.
+        q: Configuration (size ``model.nq``) placing the descendant links;
+            defaults to the neutral configuration.
+        fallback_model: Geometry used when ``geometry_model`` has none on the
+            selected frames (the visual model for g1's rubber hand).
+        max_gap: Depth of the footprint [m]: every contact point is within
+            this distance of the link's hull.
+
+    Returns:
+        A ``"surface"`` contact with 4 counter-clockwise points (seen from
+        +z), centred on the surface frame origin.
+
+    Raises:
+        UnknownFrameError: If ``frame`` is not in the model.
+        InvalidSurfaceError: If an axis, the size, the region or ``max_gap``
+            is invalid, or the footprint in ``region`` is empty.
+        UnsupportedGeometryError: If no geometry is attached to the frames.
+    """
+    frame_id = _frame_id(model, frame)
+    rotation = face_rotation(outward_axis, length_axis, name)
+    size_array = np.asarray(size, dtype=float)
+    if size_array.shape != (2,) or not np.all(
+        np.isfinite(size_array) & (size_array > 0.0)
+    ):
+        raise InvalidSurfaceError(
+            name,
+            "size",
+            tuple(np.ravel(size_array).tolist()),
+            "2 positive lengths [m]",
+        )
+    if not (np.isfinite(max_gap) and max_gap > 0.0):
+        raise InvalidSurfaceError(name, "max_gap", max_gap, "a length > 0")
+    if region is not None and not (
+        len(region) == 2
+        and np.all(np.isfinite(region))
+        and region[0] < region[1]
+    ):
+        raise InvalidSurfaceError(
+            name,
+            "region",
+            tuple(np.asarray(region, dtype=float).tolist()),
+            "bounds (lower, upper), lower < upper",
+        )
+    models = [geometry_model]
+    if fallback_model is not None:
+        models.append(fallback_model)
+    which, selected = _link_geometries(model, models, frame_id, descendants)
+    used_model = models[which]
+    if which > 0:
+        logger.info(
+            "%s: no collision geometry on frame %s, using the fallback model",
+            name,
+            frame,
+        )
+    configuration = (
+        pin.neutral(model) if q is None else np.asarray(q, dtype=float)
+    )
+    data = model.createData()
+    geometry_data = pin.GeometryData(used_model)
+    pin.updateGeometryPlacements(
+        model, data, used_model, geometry_data, configuration
+    )
+    pin.updateFramePlacements(model, data)
+    frame_inverse = data.oMf[frame_id].inverse()
+    # Vertices of each geometry in the link frame.
+    link_vertices = []
+    for k in selected:
+        transform = frame_inverse * geometry_data.oMg[k]
+        vertices = _extent_vertices(used_model.geometryObjects[k])
+        link_vertices.append(
+            vertices @ transform.rotation.T + transform.translation
+        )
+    outward = -rotation[:, 2]
+    height = max(float((v @ outward).max()) for v in link_vertices)
+    plane_origin = height * outward
+    halfspaces = np.zeros((0, 4))
+    if region is not None:
+        # length . (R p + o) in [lower, upper], with p the surface point.
+        length = _unit_vector(name, "length_axis", length_axis)
+        direction = rotation.T @ length
+        shift = float(length @ plane_origin)
+        halfspaces = np.array(
+            [
+                [*direction, -(region[1] - shift)],
+                [*(-direction), region[0] - shift],
+            ]
+        )
+    best: np.ndarray | None = None
+    best_area = 0.0
+    for vertices in link_vertices:
+        surface_vertices = (vertices - plane_origin) @ rotation
+        footprint = _slab_footprint(surface_vertices, max_gap, halfspaces)
+        if footprint is None:
+            continue
+        area = float(ConvexHull(footprint).volume)
+        if area > best_area:
+            best, best_area = footprint, area
+    if best is None:
+        raise InvalidSurfaceError(
+            name,
+            "region",
+            None if region is None else tuple(map(float, region)),
+            f"a band where the hull of {frame!r} comes within "
+            f"{max_gap} m of its supporting plane",
+        )
+    center, half_length, half_width = _inscribed_rectangle(best, size)
+    corners = np.array(
+        [
+            [-half_length, -half_width, 0.0],
+            [half_length, -half_width, 0.0],
+            [half_length, half_width, 0.0],
+            [-half_length, half_width, 0.0],
+        ]
+    )
+    offset = pin.SE3(
+        rotation, plane_origin + rotation @ np.array([*center, 0.0])
+    )
+    return ContactSurface(
+        name=name, frame=frame, offset=offset, points=corners, kind="surface"
+    )
+
+
+def custom_surface(
+    robot_or_model: RobotModel | pin.Model,
+    name: str,
+    frame: str,
+    position: npt.ArrayLike,
+    rpy: npt.ArrayLike,
+    points: npt.ArrayLike,
+    kind: str = "surface",
+) -> ContactSurface:
+    """Define a contact surface on any frame of a robot.
+
+    Example:
+        A 4 cm x 2 cm pad under talos's left gripper:
+
+        >>> import numpy as np
+        >>> from robots import custom_surface, load_robot
+        >>> pad = custom_surface(
+        ...     load_robot("talos"), "pad", "gripper_left_base_link",
+        ...     position=[0.0, 0.0, -0.15], rpy=[np.pi, 0.0, 0.0],
+        ...     points=[[-0.02, -0.01, 0], [0.02, -0.01, 0],
+        ...             [0.02, 0.01, 0], [-0.02, 0.01, 0]])
+        >>> pad.points.shape
+        (4, 3)
+
+    Args:
+        robot_or_model: Loaded robot or Pinocchio model owning ``frame``.
+        name: Surface name.
+        frame: Pinocchio frame the surface is attached to.
+        position: Origin of the surface frame in ``frame`` [m].
+        rpy: Roll, pitch, yaw of the surface frame in ``frame`` [rad]
+            (``R = Rz(yaw) Ry(pitch) Rx(roll)``); its z axis is the contact
+            normal, pointing from the environment into the robot.
+        points: ``(k, 3)`` contact points in the surface frame [m], with
+            ``|z| <= PLANARITY_TOLERANCE`` (they are projected on z = 0). A
+            single ``(3,)`` point is accepted.
+        kind: ``"surface"`` or ``"point"``.
+
+    Returns:
+        The contact surface.
+
+    Raises:
+        UnknownFrameError: If ``frame`` is not in the model.
+        InvalidSurfaceError: If ``name`` is empty, ``position`` or ``rpy``
+            is not 3 finite numbers, ``points`` is not a non-empty ``(k, 3)``
+            array of finite numbers in the plane z = 0, or ``kind`` is
+            unknown. It derives from :class:`ValueError`.
+    """
+    model = (
+        robot_or_model
+        if isinstance(robot_or_model, pin.Model)
+        else robot_or_model.model
+    )
+    if not isinstance(name, str) or not name:
+        raise InvalidSurfaceError(
+            str(name), "name", name, "a non-empty string"
+        )
+    _frame_id(model, frame)
+    vectors = {}
+    for field, value in (("position", position), ("rpy", rpy)):
+        array = np.asarray(value, dtype=float)
+        if array.shape != (3,) or not np.all(np.isfinite(array)):
+            raise InvalidSurfaceError(
+                name, field, np.ravel(array).tolist(), "3 finite numbers"
+            )
+        vectors[field] = array
+    array = np.array(points, dtype=float)
+    if array.ndim == 1:
+        array = array[None, :]
+    if array.ndim != 2 or array.shape[1] != 3 or len(array) == 0:
+        raise InvalidSurfaceError(
+            name, "points shape", array.shape, "(k, 3) with k >= 1"
+        )
+    if not np.all(np.isfinite(array)):
+        raise InvalidSurfaceError(
+            name, "points", array.tolist(), "finite numbers"
+        )
+    off_plane = np.abs(array[:, 2])
+    if off_plane.max() > PLANARITY_TOLERANCE:
+        worst = int(np.argmax(off_plane))
+        raise InvalidSurfaceError(
+            name,
+            f"point {worst} z",
+            float(array[worst, 2]),
+            f"|z| <= {PLANARITY_TOLERANCE} m (points lie in the plane z = 0 "
+            "of the surface frame)",
+        )
+    array[:, 2] = 0.0
+    rotation = pin.utils.rpyToMatrix(*vectors["rpy"])
+    return ContactSurface(
+        name=name,
+        frame=frame,
+        offset=pin.SE3(rotation, vectors["position"]),
+        points=array,
+        kind=kind,
     )
 
 

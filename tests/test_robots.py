@@ -282,8 +282,8 @@ def test_unknown_posture(robot):
 
 def test_unknown_surface(robot):
     with pytest.raises(UnknownSurfaceError) as info:
-        robot.surface("left_knee")
+        robot.surface("left_elbow")
     message = str(info.value)
-    assert "'left_knee'" in message
+    assert "'left_elbow'" in message
     for name in robot.surfaces:
         assert repr(name) in message
