@@ -449,3 +449,83 @@ def capsule_ground_distance_sx(
     """
     clearances = capsule_ground_clearances_sx(kin, capsule, ground_height)
     return ca.fmin(clearances[0], clearances[1])
+
+
+def capsule_halfspace_clearances_sx(
+    kin: SymbolicKinematics,
+    capsule: CapsuleLike,
+    normal: npt.ArrayLike,
+    offset: float,
+) -> ca.SX:
+    r"""Clearances of a capsule's two end spheres above a half-space.
+
+    .. math::
+
+        c_a = n^T a_w - r - h, \qquad c_b = n^T b_w - r - h
+
+    The capsule is outside the solid :math:`n^T x \le h` (at distance
+    :math:`\min(c_a, c_b)`, exactly) iff both are non-negative; two smooth
+    rows avoid the kink of the minimum.
+
+    Args:
+        kin: Symbolic kinematics of the robot.
+        capsule: The capsule (see :class:`CapsuleLike`).
+        normal: Outward unit normal :math:`n` (3,) [-].
+        offset: :math:`h` [m].
+
+    Returns:
+        ``(c_a, c_b)`` (2, 1) [m].
+    """
+    a_w, b_w = capsule_segment_sx(kin, capsule)
+    n = ca.DM(np.asarray(normal, dtype=float).reshape(3))
+    shift = capsule.radius + float(offset)
+    return ca.vertcat(ca.dot(n, a_w) - shift, ca.dot(n, b_w) - shift)
+
+
+def separating_plane_rows_sx(
+    kin: SymbolicKinematics,
+    capsule: CapsuleLike,
+    points: npt.ArrayLike,
+    point_radius: float,
+    w: ca.SX,
+    beta: ca.SX,
+) -> ca.SX:
+    r"""Rows (all >= margin-free 0) certifying a capsule off a convex set.
+
+    A convex obstacle :math:`O = \mathrm{conv}(v_k) \oplus B(R)` (a box:
+    its corners, :math:`R = 0`; a bar: its axis ends and radius) and a
+    capsule of segment :math:`[a_w, b_w]` and radius :math:`r` are at
+    least :math:`\delta` apart iff a plane :math:`w^T x = \beta` with
+    :math:`\|w\| \le 1` separates them with
+
+    .. math::
+
+        w^T a_w - \beta - r \ge \delta, \quad w^T b_w - \beta - r \ge
+        \delta, \quad \beta - w^T v_k - R \ge 0, \quad 1 - \|w\|^2 \ge 0
+
+    (the plane's distance to each capsule end is :math:`(w^T a_w -
+    \beta)/\|w\| \ge w^T a_w - \beta`). The rows are smooth (bilinear)
+    in :math:`(q, w, \beta)`.
+
+    Args:
+        kin: Symbolic kinematics of the robot.
+        capsule: The capsule.
+        points: Obstacle generators :math:`v_k` (k, 3) [m].
+        point_radius: :math:`R` [m].
+        w: Plane normal variable (3, 1).
+        beta: Plane offset variable (1, 1) [m].
+
+    Returns:
+        ``(c_a, c_b, s_1..s_k, u)``: the two capsule clearances (compare
+        with :math:`\delta`), then the obstacle side rows and the norm row
+        (compare with 0).
+    """
+    a_w, b_w = capsule_segment_sx(kin, capsule)
+    rows = [
+        ca.dot(w, a_w) - beta - capsule.radius,
+        ca.dot(w, b_w) - beta - capsule.radius,
+    ]
+    for v in np.atleast_2d(np.asarray(points, dtype=float)):
+        rows.append(beta - ca.dot(w, ca.DM(v)) - point_radius)
+    rows.append(1.0 - ca.sumsqr(w))
+    return ca.vertcat(*rows)

@@ -1,0 +1,539 @@
+r"""The world a posture lives in: floors, slopes, tables, walls, bars.
+
+An :class:`Environment` is a tuple of named convex obstacles:
+
+:class:`HalfSpace`
+    The solid :math:`\{x : n^T (x - p) \le 0\}` below a plane through
+    ``point`` with outward unit ``normal`` (floors and slopes at any
+    height and tilt).
+:class:`Box`
+    A box of full ``size`` [m] centred at ``center``, rotated by
+    ``rotation`` (tables, steps, walls, boxes to squeeze).
+:class:`Bar`
+    The points within ``radius`` of the segment ``[a, b]`` (a capsule:
+    bars, rails, handles; a cylinder is modelled by the capsule that
+    contains it, which is conservative for avoidance).
+
+Every robot link avoids every obstacle, except that a link in contact may
+touch the obstacles that support its contact (the obstacles whose surface
+passes within :data:`SUPPORT_TOLERANCE` of one of the contact's points,
+see :func:`supporting_obstacles`).
+
+When a scenario gives no environment, :func:`default_environment` builds
+one from the contacts: a horizontal floor under the lowest contact point,
+plus a support patch under each contact (a slab :data:`PATCH_THICKNESS`
+thick whose top face is the contact plane, extending
+:data:`PATCH_MARGIN` beyond the contact polygon, oriented by the contact
+normal), so that steps, slopes and tables exist by default.
+
+Distances of robot capsules to obstacles are exact: for a half-space, the
+signed heights of the capsule's end points minus its radius; for boxes
+and bars, a separating plane (see :mod:`posegen.problem`). This module is
+numeric only: :meth:`Obstacle.coal_geometry` gives the exact shape to
+verify postures with coal.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Union
+
+import coal
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from .exceptions import InvalidInputError
+
+#: Distance [m] within which an obstacle supports a contact point.
+SUPPORT_TOLERANCE: float = 0.01
+
+#: Thickness [m] of the default support patch under a contact.
+PATCH_THICKNESS: float = 0.03
+
+#: How far [m] the default support patch extends beyond the contact
+#: polygon.
+PATCH_MARGIN: float = 0.05
+
+#: Name of the default floor.
+FLOOR_NAME: str = "floor"
+
+#: Extent [m] of a half-space when drawn or converted to a finite shape.
+HALF_SPACE_EXTENT: float = 4.0
+
+
+def _vector(value: npt.ArrayLike, key: str) -> np.ndarray:
+    """A read-only finite 3-vector."""
+    array = np.array(value, dtype=float).reshape(-1)
+    if array.shape != (3,) or not np.all(np.isfinite(array)):
+        raise InvalidInputError(key, value, "expected 3 finite numbers")
+    array.setflags(write=False)
+    return array
+
+
+def _unit(value: npt.ArrayLike, key: str) -> np.ndarray:
+    """A read-only unit 3-vector."""
+    array = np.array(_vector(value, key))
+    norm = float(np.linalg.norm(array))
+    if norm < 1e-9:
+        raise InvalidInputError(key, value, "expected a non-zero vector")
+    array /= norm
+    array.setflags(write=False)
+    return array
+
+
+def _name(value: Any) -> str:
+    if not isinstance(value, str) or not value:
+        raise InvalidInputError("name", value, "expected a non-empty string")
+    return value
+
+
+@dataclass(frozen=True)
+class HalfSpace:
+    """The solid below a plane.
+
+    Attributes:
+        name: Obstacle name.
+        point: A point of the plane (3,) [m].
+        normal: Outward unit normal (3,) [-], from the solid into free
+            space.
+    """
+
+    name: str
+    point: np.ndarray
+    normal: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "name", _name(self.name))
+        object.__setattr__(self, "point", _vector(self.point, "point"))
+        object.__setattr__(self, "normal", _unit(self.normal, "normal"))
+
+    @property
+    def offset(self) -> float:
+        """:math:`h = n^T p` [m]: the solid is :math:`n^T x \\le h`."""
+        return float(self.normal @ self.point)
+
+    def signed_distance(self, points: npt.ArrayLike) -> np.ndarray:
+        """Signed distances (n,) [m] of points (n, 3) to the solid."""
+        return np.asarray(points, dtype=float) @ self.normal - self.offset
+
+    def coal_geometry(self) -> tuple[coal.CollisionGeometry, pin.SE3]:
+        """The coal ``Halfspace`` and its placement (identity)."""
+        return coal.Halfspace(self.normal, self.offset), pin.SE3.Identity()
+
+
+@dataclass(frozen=True)
+class Box:
+    """A rotated box.
+
+    Attributes:
+        name: Obstacle name.
+        center: Centre (3,) [m].
+        rotation: Rotation (3, 3) of the box axes in the world [-].
+        size: Full side lengths (3,) [m], all > 0.
+    """
+
+    name: str
+    center: np.ndarray
+    rotation: np.ndarray
+    size: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "name", _name(self.name))
+        object.__setattr__(self, "center", _vector(self.center, "center"))
+        size = _vector(self.size, "size")
+        if not np.all(size > 0):
+            raise InvalidInputError("size", self.size, "expected sizes > 0")
+        object.__setattr__(self, "size", size)
+        rotation = np.array(self.rotation, dtype=float)
+        if rotation.shape != (3, 3) or not np.allclose(
+            rotation.T @ rotation, np.eye(3), atol=1e-6
+        ):
+            raise InvalidInputError(
+                "rotation", self.rotation, "expected a rotation matrix"
+            )
+        rotation.setflags(write=False)
+        object.__setattr__(self, "rotation", rotation)
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """The 8 corners (8, 3) [m]."""
+        signs = np.array(
+            [[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)],
+            dtype=float,
+        )
+        return self.center + (0.5 * signs * self.size) @ self.rotation.T
+
+    def signed_distance(self, points: npt.ArrayLike) -> np.ndarray:
+        """Exact signed distances (n,) [m] of points (n, 3) to the box."""
+        local = (np.asarray(points, dtype=float) - self.center) @ self.rotation
+        q = np.abs(local) - 0.5 * self.size
+        outside = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
+        inside = np.minimum(q.max(axis=-1), 0.0)
+        return outside + inside
+
+    def coal_geometry(self) -> tuple[coal.CollisionGeometry, pin.SE3]:
+        """The coal ``Box`` and its placement."""
+        return (
+            coal.Box(*(float(s) for s in self.size)),
+            pin.SE3(self.rotation, self.center),
+        )
+
+
+@dataclass(frozen=True)
+class Bar:
+    """A capsule obstacle (bar, rail, handle).
+
+    Attributes:
+        name: Obstacle name.
+        a: One end of the axis (3,) [m].
+        b: Other end of the axis (3,) [m].
+        radius: Radius [m] > 0.
+    """
+
+    name: str
+    a: np.ndarray
+    b: np.ndarray
+    radius: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "name", _name(self.name))
+        object.__setattr__(self, "a", _vector(self.a, "a"))
+        object.__setattr__(self, "b", _vector(self.b, "b"))
+        if not (math.isfinite(self.radius) and self.radius > 0):
+            raise InvalidInputError("radius", self.radius, "expected > 0")
+        object.__setattr__(self, "radius", float(self.radius))
+
+    @property
+    def length(self) -> float:
+        """Axis length [m]."""
+        return float(np.linalg.norm(self.b - self.a))
+
+    def signed_distance(self, points: npt.ArrayLike) -> np.ndarray:
+        """Exact signed distances (n,) [m] of points (n, 3) to the bar."""
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        axis = self.b - self.a
+        length2 = float(axis @ axis)
+        t = (
+            np.zeros(len(p))
+            if length2 == 0
+            else np.clip((p - self.a) @ axis / length2, 0.0, 1.0)
+        )
+        closest = self.a + t[:, None] * axis
+        return np.linalg.norm(p - closest, axis=1) - self.radius
+
+    def coal_geometry(self) -> tuple[coal.CollisionGeometry, pin.SE3]:
+        """The coal ``Capsule`` (axis along its z) and its placement."""
+        axis = self.b - self.a
+        length = float(np.linalg.norm(axis))
+        z = axis / length if length > 0 else np.array([0.0, 0.0, 1.0])
+        rotation = _frame_from_z(z)
+        return (
+            coal.Capsule(self.radius, length),
+            pin.SE3(rotation, 0.5 * (self.a + self.b)),
+        )
+
+
+Obstacle = Union[HalfSpace, Box, Bar]
+
+
+def _frame_from_z(z: np.ndarray) -> np.ndarray:
+    """A rotation whose third column is the unit vector ``z``."""
+    helper = (
+        np.array([1.0, 0.0, 0.0])
+        if abs(z[0]) < 0.9
+        else np.array([0.0, 1.0, 0.0])
+    )
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+@dataclass(frozen=True)
+class Environment:
+    """Named convex obstacles.
+
+    Attributes:
+        obstacles: The obstacles, with unique names.
+    """
+
+    obstacles: tuple[Obstacle, ...] = ()
+
+    def __post_init__(self) -> None:
+        obstacles = tuple(self.obstacles)
+        names = [o.name for o in obstacles]
+        for name in names:
+            if names.count(name) > 1:
+                raise InvalidInputError(
+                    "environment", name, "obstacle names must be unique"
+                )
+        for obstacle in obstacles:
+            if not isinstance(obstacle, (HalfSpace, Box, Bar)):
+                raise InvalidInputError(
+                    "environment", obstacle, "expected HalfSpace, Box or Bar"
+                )
+        object.__setattr__(self, "obstacles", obstacles)
+
+    def __len__(self) -> int:
+        return len(self.obstacles)
+
+    def __iter__(self):  # noqa: D105
+        return iter(self.obstacles)
+
+    def names(self) -> tuple[str, ...]:
+        """Obstacle names, in order."""
+        return tuple(o.name for o in self.obstacles)
+
+    def signed_distance(self, points: npt.ArrayLike) -> np.ndarray:
+        """Signed distances (n, n_obstacles) [m] of points (n, 3)."""
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        if not self.obstacles:
+            return np.zeros((len(p), 0))
+        return np.column_stack([o.signed_distance(p) for o in self.obstacles])
+
+
+def supporting_obstacles(
+    environment: Environment,
+    points: npt.ArrayLike,
+    normal: npt.ArrayLike | None = None,
+    tol: float = SUPPORT_TOLERANCE,
+) -> tuple[int, ...]:
+    """Obstacles that support a contact.
+
+    An obstacle supports a contact when one of the contact points is
+    within ``tol`` of its surface, or when the contact lies in the plane
+    of one of its faces whose outward normal is the contact normal (to
+    within 5 degrees): e.g. the patch under the other foot on the same
+    slope, which is the same surface.
+
+    Args:
+        environment: The environment.
+        points: World contact points (k, 3) [m].
+        normal: Contact normal (3,) [-], from the environment into the
+            robot (None: only the distance test).
+        tol: Largest distance [m] between a supporting obstacle's surface
+            and a contact point.
+
+    Returns:
+        Indices of the supporting obstacles.
+    """
+    p = np.atleast_2d(np.asarray(points, dtype=float))
+    distances = environment.signed_distance(p)
+    close = (np.abs(distances) <= tol).any(axis=0)
+    if normal is not None:
+        n = _unit(normal, "normal")
+        for k, obstacle in enumerate(environment.obstacles):
+            if close[k]:
+                continue
+            for face_normal, offset in _faces(obstacle):
+                if face_normal @ n >= math.cos(math.radians(5.0)) and np.all(
+                    np.abs(p @ face_normal - offset) <= tol
+                ):
+                    close[k] = True
+    return tuple(int(k) for k in np.flatnonzero(close))
+
+
+def _faces(obstacle: Obstacle) -> list[tuple[np.ndarray, float]]:
+    """Planar faces ``(outward unit normal, offset)`` of an obstacle."""
+    if isinstance(obstacle, HalfSpace):
+        return [(obstacle.normal, obstacle.offset)]
+    if isinstance(obstacle, Box):
+        faces = []
+        for axis in range(3):
+            for sign in (-1.0, 1.0):
+                n = sign * obstacle.rotation[:, axis]
+                faces.append(
+                    (n, float(n @ obstacle.center) + 0.5 * obstacle.size[axis])
+                )
+        return faces
+    return []
+
+
+def support_patch(
+    name: str,
+    placement: pin.SE3,
+    points: npt.ArrayLike,
+    *,
+    margin: float = PATCH_MARGIN,
+    thickness: float = PATCH_THICKNESS,
+) -> Box:
+    """The slab under a contact.
+
+    Args:
+        name: Box name.
+        placement: World placement of the contact surface frame (z axis:
+            normal into the robot).
+        points: Contact points (k, 3) in the surface frame [m] (z = 0).
+        margin: Extension beyond the points' bounding rectangle [m].
+        thickness: Slab thickness [m] below the contact plane.
+
+    Returns:
+        A box whose top face is the contact plane.
+    """
+    local = np.atleast_2d(np.asarray(points, dtype=float))
+    lower = local[:, :2].min(axis=0) - margin
+    upper = local[:, :2].max(axis=0) + margin
+    centre_local = np.array(
+        [*(0.5 * (lower + upper)), -0.5 * thickness], dtype=float
+    )
+    rotation = np.asarray(placement.rotation, dtype=float)
+    return Box(
+        name,
+        placement.act(centre_local),
+        rotation,
+        np.array([*(upper - lower), thickness]),
+    )
+
+
+def default_environment(
+    contacts: Iterable[tuple[str, pin.SE3, npt.ArrayLike]],
+    *,
+    floor: bool = True,
+    vertical: npt.ArrayLike = (0.0, 0.0, 1.0),
+    patches: Sequence[bool] | None = None,
+) -> Environment:
+    """The environment implied by the contacts.
+
+    Args:
+        contacts: ``(name, world placement of the surface frame, surface
+            points (k, 3) [m])`` of each contact.
+        floor: Add the horizontal floor under the lowest contact point.
+        vertical: Upward unit vector (minus gravity's direction) [-].
+        patches: Per contact, whether it gets a support patch (default:
+            all).
+
+    Returns:
+        The floor (named :data:`FLOOR_NAME`) and one support patch per
+        contact (named ``"<contact>_support"``); patches already inside
+        the floor are left out.
+    """
+    up = _unit(vertical, "vertical")
+    contacts = list(contacts)
+    obstacles: list[Obstacle] = []
+    floor_obstacle: HalfSpace | None = None
+    if floor and contacts:
+        world = np.vstack(
+            [
+                np.atleast_2d(np.asarray(points, dtype=float))
+                @ placement.rotation.T
+                + placement.translation
+                for _, placement, points in contacts
+            ]
+        )
+        lowest = world[int(np.argmin(world @ up))]
+        floor_obstacle = HalfSpace(FLOOR_NAME, lowest, up)
+        obstacles.append(floor_obstacle)
+    wanted = [True] * len(contacts) if patches is None else list(patches)
+    for (name, placement, points), keep in zip(contacts, wanted):
+        if not keep:
+            continue
+        patch = support_patch(f"{name}_support", placement, points)
+        if floor_obstacle is not None and np.all(
+            floor_obstacle.signed_distance(patch.vertices) <= 1e-9
+        ):
+            continue
+        obstacles.append(patch)
+    return Environment(tuple(obstacles))
+
+
+_OBSTACLE_KEYS: Mapping[str, set[str]] = {
+    "plane": {"type", "name", "point", "normal"},
+    "box": {"type", "name", "center", "rpy", "size"},
+    "bar": {"type", "name", "a", "b", "radius"},
+}
+
+
+def obstacle_from_dict(data: Mapping[str, Any]) -> Obstacle:
+    """Build an obstacle from its JSON object.
+
+    Forms: ``{"type": "plane", "name", "point": [x, y, z], "normal":
+    [nx, ny, nz]}``; ``{"type": "box", "name", "center", "rpy" (optional,
+    [rad]), "size": [sx, sy, sz]}`` (full sizes [m]); ``{"type": "bar",
+    "name", "a", "b", "radius"}`` [m] (``"cylinder"`` and ``"capsule"`` are
+    synonyms of ``"bar"``).
+
+    Raises:
+        InvalidInputError: On an unknown type, a missing or unknown key or
+            a bad value.
+    """
+    if not isinstance(data, Mapping):
+        raise InvalidInputError("obstacle", data, "expected an object")
+    kind = data.get("type")
+    if kind in ("cylinder", "capsule"):
+        kind = "bar"
+    if kind not in _OBSTACLE_KEYS:
+        raise InvalidInputError(
+            "type", data.get("type"), "expected plane, box, bar or cylinder"
+        )
+    keys = _OBSTACLE_KEYS[kind]
+    extra = set(data) - keys
+    if extra:
+        raise InvalidInputError(sorted(extra)[0], data, "unknown key")
+    missing = keys - set(data) - {"rpy"}
+    if missing:
+        raise InvalidInputError(sorted(missing)[0], data, "missing key")
+    if kind == "plane":
+        return HalfSpace(data["name"], data["point"], data["normal"])
+    if kind == "box":
+        rpy = _vector(data.get("rpy", (0.0, 0.0, 0.0)), "rpy")
+        return Box(
+            data["name"],
+            data["center"],
+            pin.rpy.rpyToMatrix(np.array(rpy)),
+            data["size"],
+        )
+    radius = data["radius"]
+    if isinstance(radius, bool) or not isinstance(radius, (int, float)):
+        raise InvalidInputError("radius", radius, "expected a number")
+    return Bar(data["name"], data["a"], data["b"], float(radius))
+
+
+def obstacle_to_dict(obstacle: Obstacle) -> dict[str, Any]:
+    """The JSON object of an obstacle.
+
+    The inverse of :func:`obstacle_from_dict`.
+    """
+    if isinstance(obstacle, HalfSpace):
+        return {
+            "type": "plane",
+            "name": obstacle.name,
+            "point": obstacle.point.tolist(),
+            "normal": obstacle.normal.tolist(),
+        }
+    if isinstance(obstacle, Box):
+        return {
+            "type": "box",
+            "name": obstacle.name,
+            "center": obstacle.center.tolist(),
+            "rpy": pin.rpy.matrixToRpy(obstacle.rotation).tolist(),
+            "size": obstacle.size.tolist(),
+        }
+    return {
+        "type": "bar",
+        "name": obstacle.name,
+        "a": obstacle.a.tolist(),
+        "b": obstacle.b.tolist(),
+        "radius": obstacle.radius,
+    }
+
+
+def environment_from_list(items: Sequence[Any]) -> Environment:
+    """Build an environment from a JSON list of obstacles.
+
+    Raises:
+        InvalidInputError: On a malformed obstacle (its index is named)
+            or duplicate names.
+    """
+    if not isinstance(items, (list, tuple)):
+        raise InvalidInputError("environment", items, "expected a list")
+    obstacles = []
+    for index, item in enumerate(items):
+        try:
+            obstacles.append(obstacle_from_dict(item))
+        except InvalidInputError as exn:
+            raise InvalidInputError(
+                f"environment[{index}].{exn.field}", exn.value, exn.reason
+            ) from exn
+    return Environment(tuple(obstacles))

@@ -1,0 +1,206 @@
+"""Environment obstacles, the default environment and their NLP rows."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from posegen import InvalidInputError
+from posegen.distances import (
+    capsule_obstacle_distance,
+    segment_distances,
+)
+from posegen.environment import (
+    Bar,
+    Box,
+    Environment,
+    HalfSpace,
+    default_environment,
+    environment_from_list,
+    obstacle_from_dict,
+    obstacle_to_dict,
+    supporting_obstacles,
+)
+
+FOOT = np.array(
+    [[0.1, 0.05, 0], [-0.1, 0.05, 0], [-0.1, -0.05, 0], [0.1, -0.05, 0]]
+)
+
+
+def test_box_signed_distance_exact_cases():
+    box = Box("b", [0, 0, 0], np.eye(3), [2, 2, 2])
+    d = box.signed_distance([[0, 0, 3], [2, 2, 1], [0, 0, 0.5]])
+    assert d == pytest.approx([2.0, np.sqrt(2), -0.5])
+
+
+def test_segment_distances_match_brute_force():
+    rng = np.random.default_rng(0)
+    P0, P1, Q0, Q1 = (rng.normal(size=(100, 3)) for _ in range(4))
+    exact = segment_distances(P0, P1, Q0, Q1)
+    s = np.linspace(0, 1, 801)
+    for k in range(100):
+        a = P0[k] + s[:, None] * (P1[k] - P0[k])
+        b = Q0[k] + s[:, None] * (Q1[k] - Q0[k])
+        brute = np.linalg.norm(a[:, None] - b[None], axis=2).min()
+        assert exact[k] <= brute + 1e-12
+        assert brute - exact[k] < 1e-4
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.floats(-1, 1), st.floats(-1, 1), st.floats(0.6, 2), st.floats(0.01, 0.2)
+)
+def test_capsule_box_distance_matches_sampling(x, y, z, radius):
+    box = Box("b", [0, 0, 0], pin.rpy.rpyToMatrix(0.3, 0.2, 0.1), [1, 1, 1])
+    a = np.array([x, y, z])
+    b = a + np.array([0.4, -0.2, 0.3])
+    distance, _, _ = capsule_obstacle_distance(a, b, radius, box)
+    s = np.linspace(0, 1, 2001)[:, None]
+    sampled = box.signed_distance(a + s * (b - a)).min() - radius
+    assert distance == pytest.approx(sampled, abs=2e-3)
+
+
+def test_default_environment_floor_and_patches():
+    step = pin.SE3(np.eye(3), np.array([0.2, 0.1, 0.2]))
+    floor_foot = pin.SE3(np.eye(3), np.array([0.0, -0.1, 0.0]))
+    env = default_environment(
+        [("left_foot", step, FOOT), ("right_foot", floor_foot, FOOT)]
+    )
+    assert env.names() == ("floor", "left_foot_support")
+    floor, patch = env.obstacles
+    assert floor.offset == pytest.approx(0.0)
+    # The patch's top face is the contact plane, 5 cm beyond the polygon.
+    top = patch.center[2] + 0.5 * patch.size[2]
+    assert top == pytest.approx(0.2)
+    assert patch.size == pytest.approx([0.3, 0.2, 0.03])
+    # Both feet lie on their support, within the support tolerance.
+    assert supporting_obstacles(env, FOOT + step.translation) == (1,)
+
+
+def test_default_environment_on_a_slope():
+    rotation = pin.rpy.rpyToMatrix(0, -0.26, 0)
+    placements = [
+        pin.SE3(rotation, np.array([0.0, y, 0.0])) for y in (0.1, -0.1)
+    ]
+    env = default_environment(
+        [(f"foot{k}", p, FOOT) for k, p in enumerate(placements)]
+    )
+    assert env.names() == ("floor", "foot0_support", "foot1_support")
+    # The other foot's patch is the same slope: it supports this foot too
+    # (coplanar), so the foot link is exempt from both patches.
+    points = FOOT @ rotation.T + placements[1].translation
+    assert {1, 2} <= set(supporting_obstacles(env, points, rotation[:, 2]))
+    # Without the normal, only the patch under the foot is close enough.
+    assert 1 not in supporting_obstacles(env, points)
+
+
+def test_obstacle_json_round_trip():
+    items = [
+        {
+            "type": "plane",
+            "name": "f",
+            "point": [0, 0, 0.1],
+            "normal": [0, 0, 2],
+        },
+        {
+            "type": "box",
+            "name": "t",
+            "center": [0.5, 0, 0.7],
+            "rpy": [0, 0, 0.3],
+            "size": [0.6, 1.0, 0.05],
+        },
+        {
+            "type": "cylinder",
+            "name": "bar",
+            "a": [0, -1, 1.5],
+            "b": [0, 1, 1.5],
+            "radius": 0.02,
+        },
+    ]
+    env = environment_from_list(items)
+    again = environment_from_list([obstacle_to_dict(o) for o in env])
+    for one, two in zip(env, again):
+        assert type(one) is type(two)
+        for point in ([0, 0, 0], [0.5, 0.1, 0.8], [0, 0.3, 1.52]):
+            assert one.signed_distance([point]) == pytest.approx(
+                two.signed_distance([point])
+            )
+    assert isinstance(env.obstacles[2], Bar)
+    assert env.obstacles[0].normal == pytest.approx([0, 0, 1])
+
+
+@pytest.mark.parametrize(
+    ("item", "field"),
+    [
+        ({"type": "sphere", "name": "s"}, "type"),
+        ({"type": "plane", "name": "f", "point": [0, 0, 0]}, "normal"),
+        (
+            {
+                "type": "plane",
+                "name": "f",
+                "point": [0, 0],
+                "normal": [0, 0, 1],
+            },
+            "point",
+        ),
+        (
+            {
+                "type": "plane",
+                "name": "f",
+                "point": [0, 0, 0],
+                "normal": [0, 0, 0],
+            },
+            "normal",
+        ),
+        (
+            {
+                "type": "box",
+                "name": "b",
+                "center": [0, 0, 0],
+                "size": [1, -1, 1],
+            },
+            "size",
+        ),
+        (
+            {
+                "type": "bar",
+                "name": "b",
+                "a": [0, 0, 0],
+                "b": [1, 0, 0],
+                "radius": float("nan"),
+            },
+            "radius",
+        ),
+        (
+            {
+                "type": "box",
+                "name": "b",
+                "center": [0, 0, 0],
+                "size": [1, 1, 1],
+                "colour": "red",
+            },
+            "colour",
+        ),
+    ],
+)
+def test_bad_obstacles_raise(item, field):
+    with pytest.raises(InvalidInputError, match=field):
+        environment_from_list([item])
+
+
+def test_duplicate_names_raise():
+    with pytest.raises(InvalidInputError, match="unique"):
+        Environment(
+            (
+                HalfSpace("x", [0, 0, 0], [0, 0, 1]),
+                obstacle_from_dict(
+                    {
+                        "type": "box",
+                        "name": "x",
+                        "center": [0, 0, 1],
+                        "size": [1, 1, 1],
+                    }
+                ),
+            )
+        )
