@@ -92,11 +92,18 @@ class PostureSolveError(PosegenError):
 
     Attributes:
         status: IPOPT ``return_status``, e.g.
-            ``"Infeasible_Problem_Detected"``.
+            ``"Infeasible_Problem_Detected"``, or our own reason
+            (``"Mesh_Penetration"``, ``"Collision_Active_Set_Not_Converged"``).
         iterations: Iterations done.
         worst_group: Constraint group with the largest violation at the
             returned point (e.g. ``"contact"``), or None if none is violated.
         violations: Largest violation of every group (scaled NLP units).
+        details: ``(group, largest violation, where)`` of every violated
+            group, worst first (``where`` names the contact, pair, joint
+            or obstacle of the worst row).
+        relaxation: From the elastic re-solve (when it ran): the slack
+            each group needed to become feasible (NLP units); the groups
+            with a positive slack must be relaxed. None if not run.
     """
 
     def __init__(
@@ -105,21 +112,47 @@ class PostureSolveError(PosegenError):
         iterations: int,
         worst_group: str | None,
         violations: dict[str, float],
+        details: Sequence[tuple[str, float, str]] = (),
+        relaxation: dict[str, float] | None = None,
     ) -> None:
         self.status = status
         self.iterations = iterations
         self.worst_group = worst_group
         self.violations = dict(violations)
-        worst = (
-            f"worst violated group {worst_group!r} "
-            f"({self.violations[worst_group]:.3g})"
-            if worst_group is not None
-            else "no constraint violated"
-        )
-        super().__init__(
+        self.details = list(details)
+        self.relaxation = None if relaxation is None else dict(relaxation)
+        if self.details:
+            worst = "violated: " + "; ".join(
+                f"{group} {value:.3g} at {where}"
+                for group, value, where in self.details
+            )
+        elif worst_group is not None:
+            worst = (
+                f"worst violated group {worst_group!r} "
+                f"({self.violations.get(worst_group, float('nan')):.3g})"
+            )
+        else:
+            worst = "no constraint violated"
+        message = (
             f"Posture solve failed with status {status} after {iterations} "
             f"iterations; {worst}"
         )
+        if self.relaxation is not None:
+            needed = [
+                f"{group} ({value:.3g})"
+                for group, value in sorted(
+                    self.relaxation.items(), key=lambda item: -item[1]
+                )
+                if value > 0
+            ]
+            message += (
+                "; elastic re-solve: feasible only by relaxing "
+                + ", ".join(needed)
+                if needed
+                else "; elastic re-solve: feasible without relaxing any "
+                "group (a better start may solve it)"
+            )
+        super().__init__(message)
 
 
 class ScenarioError(PosegenError, ValueError):

@@ -18,10 +18,12 @@ Constraints, by group (see :data:`GROUPS`):
 ``configuration``
     :math:`\|q_{quat}\|^2 - 1 = 0`.
 ``contact``
-    Each surface frame at its target: position (3 rows, [m]) and, for
-    ``"surface"`` contacts, orientation, the vee of the antisymmetric part
-    of :math:`R_t^T R(q)` (3 rows, [-]). ``"point"`` contacts constrain the
-    position only.
+    Each surface frame at its target, by the target's kind: position of
+    the surface origin (3 rows, [m]) for all; ``"fixed"``: orientation,
+    the vee of the antisymmetric part of :math:`R_t^T R(q)` (3 rows,
+    [-]); ``"normal"``: the surface z axis :math:`z(q)` along the target
+    normal, :math:`t_1^T z = t_2^T z = 0` and :math:`n^T z \ge 0` (the
+    yaw about the normal is free); ``"point"``: nothing more.
 ``equilibrium``
     The 6 free-flyer rows of :math:`\tau = g(q) - \sum_i J_i^T f_i` vanish
     (divided by :math:`m\|g\|`).
@@ -41,9 +43,16 @@ Constraints, by group (see :data:`GROUPS`):
     :math:`\mu^2 (n^T\phi)^2 - \|\phi_t\|^2 \ge 0`, :math:`n^T\phi \ge 0`.
 ``collision``
     Capsule distances :math:`d_{ab}(q) \ge \delta` (optional).
-``ground``
-    Both end spheres of every capsule not attached to a contact link
-    above the plane :math:`z = 0` (optional).
+``environment``
+    Every capsule at least ``environment_margin`` from every obstacle of
+    the :class:`~posegen.environment.Environment` (default: a floor under
+    the lowest contact point and a support patch under each contact),
+    except a contact link from the obstacles supporting its contact. A
+    half-space gives the two end-sphere clearances (exact); a box or a bar
+    gives a separating plane :math:`(w, \beta)`, four more variables
+    (see :func:`posegen.collision.separating_plane_rows_sx`). Only pairs
+    closer than ``environment_activation`` at the start are constrained;
+    the others are checked at the solution and added if needed.
 ``com region``
     :math:`H c(q) \le b` (``"region"`` formulation).
 ``robust equilibrium``
@@ -81,9 +90,32 @@ from robust_region.accelerations import AccelerationSet
 from robust_region.contacts import Contact
 from robust_region.stance import ComBall, Stance
 
-from .collision import capsule_distance_sx, capsule_ground_clearances_sx
+from .collision import (
+    capsule_distance_sx,
+    capsule_halfspace_clearances_sx,
+    separating_plane_rows_sx,
+)
+from .distances import (
+    capsule_obstacle_distance,
+    capsule_pair_distances,
+    capsule_world_segments,
+    environment_distances,
+)
+from .environment import (
+    Bar,
+    Box,
+    Environment,
+    HalfSpace,
+    Obstacle,
+    default_environment,
+    supporting_obstacles,
+)
 from .exceptions import InvalidInputError
-from .kinematics import STANDARD_GRAVITY, symbolic_kinematics
+from .kinematics import (
+    STANDARD_GRAVITY,
+    SymbolicKinematics,
+    symbolic_kinematics,
+)
 from .regions import ComRegion, robust_com_region, static_com_region
 
 logger = logging.getLogger(__name__)
@@ -96,7 +128,7 @@ GROUPS: tuple[str, ...] = (
     "torque",
     "friction",
     "collision",
-    "ground",
+    "environment",
     "com region",
     "robust equilibrium",
 )
@@ -108,7 +140,11 @@ DEFAULT_COLLISION_MARGIN: float = 0.01
 #: than this at the reference posture enter the NLP at first; the others
 #: are checked at the solution and added if needed (see
 #: :func:`posegen.solve.solve_posture`).
-DEFAULT_COLLISION_ACTIVATION: float = 0.2
+DEFAULT_COLLISION_ACTIVATION: float = 0.04
+
+#: Default activation distance of capsule-obstacle pairs [m] (see
+#: :data:`DEFAULT_COLLISION_ACTIVATION`).
+DEFAULT_ENVIRONMENT_ACTIVATION: float = 0.1
 
 #: How much closer than at the reference posture a pair of capsules that
 #: already overlap there may get [m].
@@ -125,6 +161,12 @@ FrictionCone = Literal["pyramid", "circular"]
 class CostWeights:
     """Weights of the posture cost.
 
+    The base orientation weighs about 30 times a joint: a posture
+    generator is expected to keep the torso upright and move the limbs
+    (talos with a foot on a 20 cm step: torso 0.06-0.10 rad from upright
+    with these weights, 0.39 rad with equal weights; lighter joints, 0.1,
+    made g1's robust step scenario hit IPOPT's iteration limit).
+
     Attributes:
         base_position: On the squared base position error, [1] / [m]^2.
         base_orientation: On the squared quaternion error, [1] / [-].
@@ -133,9 +175,16 @@ class CostWeights:
     """
 
     base_position: float = 0.1
-    base_orientation: float = 1.0
-    joints: float = 1.0
+    base_orientation: float = 10.0
+    joints: float = 0.3
     forces: float = 1e-3
+
+
+#: Contact kinds: 6D placement, normal-aligned with free yaw, position.
+CONTACT_KINDS: tuple[str, ...] = ("fixed", "normal", "point")
+
+#: Points on the yaw-invariant disc of a normal-aligned contact.
+NORMAL_CONTACT_DISC_POINTS: int = 8
 
 
 @dataclass(frozen=True)
@@ -147,11 +196,18 @@ class ContactTarget:
         placement: Target world placement of the surface frame (z axis:
             normal from the environment into the robot).
         friction: Friction coefficient :math:`\\mu > 0` [-].
+        kind: ``"fixed"`` (the surface frame at ``placement``, 6 rows),
+            ``"normal"`` (the surface origin at ``placement``'s origin and
+            the surface normal along its z axis; the yaw about the normal
+            is free) or ``"point"`` (the origin only). Default:
+            ``"fixed"`` for planar surfaces, ``"point"`` for point
+            surfaces.
     """
 
     surface: ContactSurface
     placement: pin.SE3
     friction: float
+    kind: str | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.friction) and self.friction > 0):
@@ -159,6 +215,14 @@ class ContactTarget:
                 "friction", self.friction, "expected a finite value > 0"
             )
         object.__setattr__(self, "placement", pin.SE3(self.placement))
+        kind = self.kind
+        if kind is None:
+            kind = "point" if self.surface.kind == "point" else "fixed"
+        if kind not in CONTACT_KINDS:
+            raise InvalidInputError(
+                "kind", kind, f"expected one of {', '.join(CONTACT_KINDS)}"
+            )
+        object.__setattr__(self, "kind", kind)
 
     @property
     def normal(self) -> np.ndarray:
@@ -171,10 +235,60 @@ class ContactTarget:
         return self.surface.world_points(self.placement)
 
     @property
+    def region_points(self) -> np.ndarray:
+        """World points (k, 3) [m] whose stance the CoM regions use.
+
+        The target points, except for a ``"normal"`` contact with several
+        points, whose yaw is free: then the points of a regular polygon
+        inscribed in the largest disc about the surface origin that lies
+        inside the contact polygon. That disc is inside the contact
+        polygon at every yaw, and a force applied at a point inside the
+        polygon is a combination of forces at its corners with the same
+        direction, so the region of these points is contained in the
+        region of the actual points whatever the yaw (conservative).
+        """
+        points = np.asarray(self.surface.points, dtype=float)
+        if self.kind != "normal" or len(points) < 3:
+            return self.world_points
+        radius = _inscribed_radius(points[:, :2])
+        angles = (
+            2
+            * np.pi
+            * np.arange(NORMAL_CONTACT_DISC_POINTS)
+            / NORMAL_CONTACT_DISC_POINTS
+        )
+        local = np.column_stack(
+            [radius * np.cos(angles), radius * np.sin(angles), 0 * angles]
+        )
+        if radius <= 0:
+            return np.array(self.placement.translation).reshape(1, 3)
+        return local @ self.placement.rotation.T + self.placement.translation
+
+    @property
     def local_points(self) -> np.ndarray:
         """Contact points (k, 3) in the surface's Pinocchio frame [m]."""
         offset = self.surface.offset
         return self.surface.points @ offset.rotation.T + offset.translation
+
+
+def _inscribed_radius(points: np.ndarray) -> float:
+    """Largest radius [m] of a disc about the origin inside conv(points).
+
+    Args:
+        points: Polygon vertices (k, 2) [m], k >= 3.
+
+    Returns:
+        The distance from the origin to the nearest edge of the convex
+        hull, or 0 when the origin is not strictly inside it.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = ConvexHull(points)
+    except QhullError:
+        return 0.0
+    # equations: a x + b y + c <= 0 inside, (a, b) unit.
+    return max(float(np.min(-hull.equations[:, 2])), 0.0)
 
 
 def contact_stance(
@@ -202,7 +316,7 @@ def contact_stance(
     """
     contacts = []
     for target in targets:
-        for k, point in enumerate(target.world_points):
+        for k, point in enumerate(target.region_points):
             contacts.append(
                 Contact(
                     point,
@@ -239,6 +353,9 @@ class PostureProblem:
         lbx: Lower bounds of ``x``.
         ubx: Upper bounds of ``x``.
         groups: ``(group, start, stop)`` slices of the constraints.
+        labels: One label per constraint row (what and where, e.g.
+            ``"left_foot position z"`` or ``"leg_left_4_link_0#1 / floor
+            end a"``).
         point_frames: ``(frame, local point (3,))`` of each contact point.
         n_points: Number of contact points.
         n_force_sets: Extra force sets (K in direct mode, else 0).
@@ -248,6 +365,16 @@ class PostureProblem:
         dropped_pairs: Relaxed pairs (closer than the margin at the
             reference posture, kept no closer than there).
         collision_margin: Minimum capsule distance [m].
+        environment: The obstacles every link avoids.
+        environment_margin: Minimum capsule-obstacle distance [m].
+        environment_pairs: ``(capsule, obstacle)`` index pairs constrained
+            in the NLP.
+        environment_candidates: All ``(capsule, obstacle)`` pairs that
+            must stay apart (a contact link is exempt from the obstacles
+            that support its contact).
+        separating: The box and bar pairs of :attr:`environment_pairs`,
+            in the order of their separating-plane variables
+            :math:`(w, \\beta)` at the end of ``x``.
         friction_cone: ``"pyramid"`` or ``"circular"``.
         cone_sides: Number of sides of the pyramid.
     """
@@ -271,6 +398,7 @@ class PostureProblem:
     lbx: np.ndarray
     ubx: np.ndarray
     groups: tuple[tuple[str, int, int], ...]
+    labels: tuple[str, ...]
     point_frames: tuple[tuple[str, np.ndarray], ...]
     n_points: int
     n_force_sets: int
@@ -278,6 +406,11 @@ class PostureProblem:
     collision_candidates: tuple[tuple[int, int], ...]
     dropped_pairs: tuple[tuple[int, int], ...]
     collision_margin: float
+    environment: Environment
+    environment_margin: float
+    environment_pairs: tuple[tuple[int, int], ...]
+    environment_candidates: tuple[tuple[int, int], ...]
+    separating: tuple[tuple[int, int], ...]
     friction_cone: str
     cone_sides: int
     _functions: dict[str, Any] = field(
@@ -294,31 +427,42 @@ class PostureProblem:
         """Number of decision variables."""
         return int(self.x.numel())
 
+    @property
+    def n_base_variables(self) -> int:
+        """Size of ``(q, forces)``, before the separating planes."""
+        return self.nq + 3 * self.n_points * (1 + self.n_force_sets)
+
     def _function(self, name: str) -> ca.Function:
         """Compiled ``ca.Function`` of ``x`` (cached)."""
         if name not in self._functions:
-            outputs = {
-                "g": self.constraints,
-                "f": self.cost,
-                "com": symbolic_kinematics(self.robot.model).com(),
-            }
-            expr = outputs[name]
             if name == "com":
-                q = self.x[: self.nq]
-                self._functions[name] = ca.Function("com", [q], [expr])
+                kin = symbolic_kinematics(self.robot.model)
+                self._functions[name] = ca.Function(
+                    "com", [kin.q], [kin.com()]
+                )
             else:
+                expr = {"g": self.constraints, "f": self.cost}[name]
                 self._functions[name] = ca.Function(name, [self.x], [expr])
         return self._functions[name]
 
-    def initial_guess(self, q0: npt.ArrayLike | None = None) -> np.ndarray:
+    def initial_guess(
+        self,
+        q0: npt.ArrayLike | None = None,
+        x_previous: npt.ArrayLike | None = None,
+    ) -> np.ndarray:
         """Decision vector to warm-start from.
 
         Args:
             q0: Configuration (nq,); default :attr:`reference`.
+            x_previous: A decision vector of this problem or of the
+                problem it was extended from (its forces and separating
+                planes are reused; new planes are initialised at ``q0``).
 
         Returns:
-            ``x0`` with the forces along the normals, each point carrying
-            an equal share of the weight.
+            ``x0``: forces along the normals, each point carrying an equal
+            share of the weight (unless reused), and each separating plane
+            through the obstacle's closest point to its capsule, normal to
+            the segment between the closest points.
 
         Raises:
             InvalidInputError: If ``q0`` has the wrong size.
@@ -332,7 +476,35 @@ class PostureProblem:
                 for t in self.targets
             ]
         ).reshape(-1)
-        return np.concatenate([q] + [phi] * (1 + self.n_force_sets))
+        planes = self._initial_planes(q)
+        x0 = np.concatenate([q] + [phi] * (1 + self.n_force_sets) + [planes])
+        if x_previous is not None:
+            previous = np.asarray(x_previous, dtype=float).reshape(-1)
+            start = self.nq
+            stop = min(len(previous), len(x0))
+            x0[start:stop] = previous[start:stop]
+        return x0
+
+    def _initial_planes(self, q: np.ndarray) -> np.ndarray:
+        """Separating planes ``(w, beta)`` of :attr:`separating` at ``q``."""
+        if not self.separating:
+            return np.zeros(0)
+        capsules = fit_capsules(self.robot)
+        A, B, radii = capsule_world_segments(self.robot.model, capsules, q)
+        obstacles = self.environment.obstacles
+        planes = []
+        for k, o in self.separating:
+            _, on_capsule, on_obstacle = capsule_obstacle_distance(
+                A[k], B[k], float(radii[k]), obstacles[o]
+            )
+            w = on_capsule - on_obstacle
+            norm = float(np.linalg.norm(w))
+            if norm < 1e-9:  # touching or penetrating: any outward guess
+                w = 0.5 * (A[k] + B[k]) - _obstacle_centre(obstacles[o])
+                norm = float(np.linalg.norm(w))
+            w = w / max(norm, 1e-12)
+            planes.append(np.append(w, float(w @ on_obstacle)))
+        return np.concatenate(planes)
 
     def unpack(
         self, x: npt.ArrayLike
@@ -351,7 +523,7 @@ class PostureProblem:
         q = x[: self.nq].copy()
         size = 3 * self.n_points
         forces = self.force_scale * x[self.nq : self.nq + size]
-        extra = self.force_scale * x[self.nq + size :]
+        extra = self.force_scale * x[self.nq + size : self.n_base_variables]
         return (
             q,
             forces.reshape(self.n_points, 3),
@@ -373,22 +545,31 @@ class PostureProblem:
         return np.asarray(self._function("com")(q_)).reshape(3)
 
     def candidate_distances(self, q: npt.ArrayLike) -> np.ndarray:
-        """Capsule distances [m] of :attr:`collision_candidates` at ``q``."""
-        if not self.collision_candidates:
-            return np.zeros(0)
-        if "candidates" not in self._functions:
-            kin = symbolic_kinematics(self.robot.model)
-            capsules = fit_capsules(self.robot)
-            expr = ca.vertcat(
-                *[
-                    capsule_distance_sx(kin, capsules[a], capsules[b])
-                    for a, b in self.collision_candidates
-                ]
-            )
-            self._functions["candidates"] = ca.Function(
-                "candidates", [kin.q], [expr]
-            )
-        return np.asarray(self._functions["candidates"](q)).reshape(-1)
+        """Capsule distances [m] of :attr:`collision_candidates` at ``q``.
+
+        Numeric (:mod:`posegen.distances`), independent of the NLP's
+        expressions.
+        """
+        capsules = fit_capsules(self.robot)
+        A, B, radii = capsule_world_segments(self.robot.model, capsules, q)
+        return capsule_pair_distances(
+            A, B, radii, list(self.collision_candidates)
+        )
+
+    def environment_distances(self, q: npt.ArrayLike) -> np.ndarray:
+        """Capsule-obstacle distances [m] of :attr:`environment_candidates`.
+
+        Numeric (:mod:`posegen.distances`), exact for the capsules.
+        """
+        capsules = fit_capsules(self.robot)
+        A, B, radii = capsule_world_segments(self.robot.model, capsules, q)
+        return environment_distances(
+            A,
+            B,
+            radii,
+            self.environment.obstacles,
+            list(self.environment_candidates),
+        )
 
     def with_collision_pairs(
         self, pairs: Sequence[tuple[int, int]]
@@ -402,31 +583,79 @@ class PostureProblem:
         Returns:
             A new problem (the solver cache is not shared).
         """
+        return self.with_active_pairs(pairs, ())
+
+    def with_active_pairs(
+        self,
+        collision_pairs: Sequence[tuple[int, int]],
+        environment_pairs: Sequence[tuple[int, int]],
+    ) -> PostureProblem:
+        """The same problem with more pairs constrained.
+
+        Args:
+            collision_pairs: Capsule index pairs to add.
+            environment_pairs: ``(capsule, obstacle)`` pairs to add.
+            Pairs already constrained are ignored.
+
+        Returns:
+            A new problem (the solver cache is not shared); new separating
+            planes are appended to ``x``.
+        """
         present = set(self.collision_pairs)
-        new = [p for p in pairs if p not in present]
-        if not new:
+        new_self = [p for p in collision_pairs if p not in present]
+        present_env = set(self.environment_pairs)
+        new_env = [p for p in environment_pairs if p not in present_env]
+        if not new_self and not new_env:
             return self
         kin = symbolic_kinematics(self.robot.model)
         capsules = fit_capsules(self.robot)
-        expr = ca.vertcat(
-            *[
-                capsule_distance_sx(kin, capsules[a], capsules[b])
-                for a, b in new
-            ]
+        block = _RowBlock()
+        if new_self:
+            block.add(
+                "collision",
+                ca.vertcat(
+                    *[
+                        capsule_distance_sx(kin, capsules[a], capsules[b])
+                        for a, b in new_self
+                    ]
+                ),
+                self.collision_margin,
+                np.inf,
+                [_pair_label(capsules, a, b) for a, b in new_self],
+            )
+        variables, separating = _environment_rows(
+            block,
+            kin,
+            capsules,
+            self.environment,
+            new_env,
+            self.environment_margin,
         )
         start = int(self.constraints.numel())
+        expr, lbg, ubg, groups, labels = block.assemble(start)
+        extra = ca.vertcat(*variables) if variables else ca.SX(0, 1)
+        n_extra = int(extra.numel())
         return replace(
             self,
+            x=ca.vertcat(self.x, extra),
             constraints=ca.vertcat(self.constraints, expr),
-            lbg=_frozen(
-                np.concatenate(
-                    [self.lbg, np.full(len(new), self.collision_margin)]
-                )
-            ),
-            ubg=_frozen(np.concatenate([self.ubg, np.full(len(new), np.inf)])),
-            groups=self.groups + (("collision", start, start + len(new)),),
-            collision_pairs=self.collision_pairs + tuple(new),
+            lbg=_frozen(np.concatenate([self.lbg, lbg])),
+            ubg=_frozen(np.concatenate([self.ubg, ubg])),
+            lbx=_frozen(np.concatenate([self.lbx, _plane_lower(n_extra)])),
+            ubx=_frozen(np.concatenate([self.ubx, -_plane_lower(n_extra)])),
+            groups=self.groups + groups,
+            labels=self.labels + labels,
+            collision_pairs=self.collision_pairs + tuple(new_self),
+            environment_pairs=self.environment_pairs + tuple(new_env),
+            separating=self.separating + tuple(separating),
             _functions={},
+        )
+
+    def excess(self, x: npt.ArrayLike) -> np.ndarray:
+        """Violation (>= 0) of each constraint row at ``x`` (NLP units)."""
+        values = self.constraint_values(x)
+        return np.maximum(
+            np.maximum(self.lbg - values, values - self.ubg), 0.0
         )
 
     def violations(self, x: npt.ArrayLike) -> dict[str, float]:
@@ -442,10 +671,7 @@ class PostureProblem:
             Group name to its largest violation (>= 0).
         """
         x = np.asarray(x, dtype=float).reshape(-1)
-        values = self.constraint_values(x)
-        excess = np.maximum(
-            np.maximum(self.lbg - values, values - self.ubg), 0.0
-        )
+        excess = self.excess(x)
         result: dict[str, float] = {}
         for name, start, stop in self.groups:
             value = float(np.max(excess[start:stop], initial=0.0))
@@ -453,6 +679,200 @@ class PostureProblem:
         bounds = np.maximum(np.maximum(self.lbx - x, x - self.ubx), 0.0)
         result["joint limit"] = float(np.max(bounds, initial=0.0))
         return result
+
+    def violation_details(
+        self, x: npt.ArrayLike, tol: float = 0.0
+    ) -> list[tuple[str, float, str]]:
+        """Every group violated at ``x``: its largest violation and where.
+
+        Args:
+            x: Decision vector (nx,).
+            tol: Violations at or below this are ignored (NLP units).
+
+        Returns:
+            ``(group, largest violation, label of the worst row)``, worst
+            group first.
+        """
+        x = np.asarray(x, dtype=float).reshape(-1)
+        excess = self.excess(x)
+        worst: dict[str, tuple[float, str]] = {}
+        for name, start, stop in self.groups:
+            if stop <= start:
+                continue
+            k = start + int(np.argmax(excess[start:stop]))
+            if excess[k] > worst.get(name, (-1.0, ""))[0]:
+                worst[name] = (float(excess[k]), self.labels[k])
+        bounds = np.maximum(np.maximum(self.lbx - x, x - self.ubx), 0.0)
+        if len(bounds):
+            k = int(np.argmax(bounds))
+            worst["joint limit"] = (float(bounds[k]), self._variable_label(k))
+        details = [
+            (name, value, where)
+            for name, (value, where) in worst.items()
+            if value > tol
+        ]
+        return sorted(details, key=lambda item: -item[1])
+
+    def _variable_label(self, index: int) -> str:
+        """Name of decision variable ``index`` (joint name for q)."""
+        model = self.robot.model
+        if index < model.nq:
+            for joint in range(1, model.njoints):
+                start = model.joints[joint].idx_q
+                if start <= index < start + model.joints[joint].nq:
+                    return model.names[joint]
+        return f"x[{index}]"
+
+
+def _obstacle_centre(obstacle: Obstacle) -> np.ndarray:
+    """A point inside an obstacle [m]."""
+    if isinstance(obstacle, Box):
+        return np.array(obstacle.center)
+    if isinstance(obstacle, Bar):
+        return 0.5 * (obstacle.a + obstacle.b)
+    return np.array(obstacle.point) - obstacle.normal
+
+
+def _plane_lower(size: int) -> np.ndarray:
+    """Lower bounds of separating-plane variables (``w`` in [-1, 1])."""
+    bounds = np.full(size, -1.0)
+    bounds[3::4] = -np.inf
+    return bounds
+
+
+class _RowBlock:
+    """Constraint rows ``lb <= expr <= ub`` by group, with row labels."""
+
+    def __init__(self) -> None:
+        self.rows: list[tuple[str, ca.SX, np.ndarray, np.ndarray]] = []
+        self.labels: list[str] = []
+
+    def add(
+        self,
+        name: str,
+        expr: ca.SX,
+        lb: npt.ArrayLike,
+        ub: npt.ArrayLike,
+        labels: Sequence[str],
+    ) -> None:
+        """Append a block (empty blocks are skipped)."""
+        size = int(expr.numel())
+        if size == 0:
+            return
+        if len(labels) != size:
+            raise AssertionError(f"{name}: {len(labels)} labels, {size} rows")
+        self.rows.append(
+            (
+                name,
+                expr,
+                np.broadcast_to(np.asarray(lb, float), (size,)).copy(),
+                np.broadcast_to(np.asarray(ub, float), (size,)).copy(),
+            )
+        )
+        self.labels.extend(labels)
+
+    def assemble(
+        self, start: int = 0
+    ) -> tuple[
+        ca.SX,
+        np.ndarray,
+        np.ndarray,
+        tuple[tuple[str, int, int], ...],
+        tuple[str, ...],
+    ]:
+        """Stack the rows: expression, bounds, group slices, labels."""
+        groups = []
+        for name, expr, _, _ in self.rows:
+            stop = start + int(expr.numel())
+            groups.append((name, start, stop))
+            start = stop
+        if not self.rows:
+            return (
+                ca.SX(0, 1),
+                np.zeros(0),
+                np.zeros(0),
+                (),
+                (),
+            )
+        return (
+            ca.vertcat(*[r[1] for r in self.rows]),
+            np.concatenate([r[2] for r in self.rows]),
+            np.concatenate([r[3] for r in self.rows]),
+            tuple(groups),
+            tuple(self.labels),
+        )
+
+
+def _capsule_label(capsules: Sequence[Any], k: int) -> str:
+    """``name#part`` of a capsule."""
+    part = getattr(capsules[k], "part", 0)
+    return f"{capsules[k].name}#{part}"
+
+
+def _pair_label(capsules: Sequence[Any], a: int, b: int) -> str:
+    return f"{_capsule_label(capsules, a)} / {_capsule_label(capsules, b)}"
+
+
+def _environment_rows(
+    block: _RowBlock,
+    kin: SymbolicKinematics,
+    capsules: Sequence[Any],
+    environment: Environment,
+    pairs: Sequence[tuple[int, int]],
+    margin: float,
+) -> tuple[list[ca.SX], list[tuple[int, int]]]:
+    """Add the ``environment`` rows of capsule-obstacle pairs.
+
+    Half-spaces: the two end-sphere clearances (exact). Boxes and bars: a
+    separating plane per pair (:func:`separating_plane_rows_sx`), whose
+    variables are returned.
+
+    Returns:
+        The new variables ``(w, beta)`` (one (4, 1) SX per box/bar pair)
+        and their pairs.
+    """
+    variables: list[ca.SX] = []
+    separating: list[tuple[int, int]] = []
+    for k, o in pairs:
+        obstacle = environment.obstacles[o]
+        where = f"{_capsule_label(capsules, k)} / {obstacle.name}"
+        if isinstance(obstacle, HalfSpace):
+            block.add(
+                "environment",
+                capsule_halfspace_clearances_sx(
+                    kin, capsules[k], obstacle.normal, obstacle.offset
+                ),
+                margin,
+                np.inf,
+                [f"{where} end a", f"{where} end b"],
+            )
+            continue
+        plane = ca.SX.sym(f"plane_{k}_{o}", 4)
+        if isinstance(obstacle, Box):
+            points, radius = obstacle.vertices, 0.0
+        else:
+            points, radius = (
+                np.array([obstacle.a, obstacle.b]),
+                obstacle.radius,
+            )
+        rows = separating_plane_rows_sx(
+            kin, capsules[k], points, radius, plane[:3], plane[3]
+        )
+        size = int(rows.numel())
+        lower = np.zeros(size)
+        lower[:2] = margin
+        block.add(
+            "environment",
+            rows,
+            lower,
+            np.inf,
+            [f"{where} end a", f"{where} end b"]
+            + [f"{where} obstacle side {i}" for i in range(size - 3)]
+            + [f"{where} plane norm"],
+        )
+        variables.append(plane)
+        separating.append((k, o))
+    return variables, separating
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:
@@ -534,36 +954,55 @@ def shifted_reference(
     return q
 
 
-def _ground_capsules(
-    robot: RobotModel, targets: Sequence[ContactTarget]
-) -> list[int]:
-    """Capsules subject to the ground constraint.
+def _descendant_joints(model: pin.Model, root: int) -> set[int]:
+    """Joint ``root`` and every joint below it."""
+    joints = set()
+    for joint in range(1, model.njoints):
+        ancestor = joint
+        while ancestor > 0 and ancestor != root:
+            ancestor = model.parents[ancestor]
+        if ancestor == root:
+            joints.add(joint)
+    return joints
 
-    Excludes capsules on contact links and their descendants (the
-    gripper fingers beyond a hand contact, the sole beyond the ankle).
+
+def environment_candidates(
+    robot: RobotModel,
+    targets: Sequence[ContactTarget],
+    environment: Environment,
+) -> list[tuple[int, int]]:
+    """``(capsule, obstacle)`` pairs that must stay apart.
+
+    Every capsule avoids every obstacle, except that the capsules of a
+    contact link (the surface frame's parent joint and the joints below
+    it, e.g. the gripper fingers beyond a palm) may touch the obstacles
+    that support that contact (:func:`posegen.environment.
+    supporting_obstacles`). The returned posture's meshes are checked
+    against every obstacle anyway (:mod:`posegen.verify`).
 
     Args:
         robot: The robot.
         targets: Contact targets.
+        environment: The obstacles.
 
     Returns:
-        Indices into ``fit_capsules(robot)``.
+        Index pairs into ``fit_capsules(robot)`` and
+        ``environment.obstacles``.
     """
     model = robot.model
-    excluded: set[int] = set()
+    exempt: set[tuple[int, int]] = set()
     for target in targets:
-        frame_id = model.getFrameId(target.surface.frame)
-        root = model.frames[frame_id].parentJoint
-        for joint in range(1, model.njoints):
-            ancestor = joint
-            while ancestor > 0 and ancestor != root:
-                ancestor = model.parents[ancestor]
-            if ancestor == root:
-                excluded.add(joint)
+        supports = supporting_obstacles(
+            environment, target.world_points, target.normal
+        )
+        root = model.frames[model.getFrameId(target.surface.frame)].parentJoint
+        for joint in _descendant_joints(model, root):
+            exempt.update((joint, o) for o in supports)
     return [
-        k
+        (k, o)
         for k, capsule in enumerate(fit_capsules(robot))
-        if capsule.parent_joint not in excluded
+        for o in range(len(environment))
+        if (capsule.parent_joint, o) not in exempt
     ]
 
 
@@ -577,10 +1016,9 @@ def _collision_pairs(
     list[tuple[int, int]],
     list[tuple[int, int]],
     list[tuple[int, int]],
-    ca.SX,
     np.ndarray,
 ]:
-    """Capsule pairs to constrain, and their distance expressions.
+    """Capsule pairs to constrain, measured numerically at the reference.
 
     Pairs on the same joint (constant distance) are skipped. Pairs closer
     than ``margin`` at the reference posture (conservative capsules
@@ -596,38 +1034,23 @@ def _collision_pairs(
             constrained (None: all kept pairs).
 
     Returns:
-        Kept pairs (candidates), relaxed pairs, constrained pairs, the
-        constrained distances (SX column) and their lower bounds [m]
-        (``margin``, or the reference distance for relaxed pairs).
+        Kept pairs (candidates), relaxed pairs, constrained pairs and
+        their lower bounds [m] (``margin``, or the reference distance
+        minus :data:`RELAXED_SLACK` for relaxed pairs).
     """
-    kin = symbolic_kinematics(robot.model)
     capsules = fit_capsules(robot)
+    listed = capsule_pairs(robot) if pairs is None else pairs
     candidates = [
         (a, b)
-        for a, b in (capsule_pairs(robot) if pairs is None else pairs)
+        for a, b in listed
         if capsules[a].parent_joint != capsules[b].parent_joint
     ]
-    expressions = [
-        capsule_distance_sx(kin, capsules[a], capsules[b])
-        for a, b in candidates
-    ]
-    if not expressions:
-        return [], [], [], ca.SX(0, 1), np.zeros(0)
-    distances = ca.vertcat(*expressions)
-    values = np.asarray(
-        ca.Function("d", [kin.q], [distances])(q_reference)
-    ).reshape(-1)
+    A, B, radii = capsule_world_segments(robot.model, capsules, q_reference)
+    values = capsule_pair_distances(A, B, radii, candidates)
+    limit = np.inf if activation is None else max(activation, margin)
     kept = [p for p, d in zip(candidates, values) if d >= margin]
-    dropped = [p for p, d in zip(candidates, values) if d < margin]
-    limit = np.inf if activation is None else activation
-    active = [
-        i for i, d in enumerate(values) if margin <= d < max(limit, margin)
-    ]
-    # Conservative capsules of some neighbouring links (thighs, hips)
-    # already overlap at the reference posture although the real geometry
-    # does not: these pairs may not get closer than they are there.
     relaxed = [i for i, d in enumerate(values) if d < margin]
-    rows = [expressions[i] for i in active + relaxed]
+    active = [i for i, d in enumerate(values) if margin <= d < limit]
     constrained = [candidates[i] for i in active + relaxed]
     bounds = np.concatenate(
         [np.full(len(active), margin), values[relaxed] - RELAXED_SLACK]
@@ -637,19 +1060,67 @@ def _collision_pairs(
         "(capsules closer than %.3f m at the reference posture: kept no "
         "closer than there), %d on a single joint skipped",
         len(kept),
-        len(constrained),
-        len(dropped),
+        len(active),
+        len(relaxed),
         margin,
-        len(capsule_pairs(robot) if pairs is None else pairs)
-        - len(candidates),
+        len(listed) - len(candidates),
     )
-    return (
-        kept,
-        dropped,
-        constrained,
-        ca.vertcat(*rows) if rows else ca.SX(0, 1),
-        bounds,
-    )
+    return kept, [candidates[i] for i in relaxed], constrained, bounds
+
+
+def _joint_row_names(model: pin.Model) -> list[str]:
+    """Joint name of each velocity row."""
+    names = [""] * model.nv
+    for joint in range(1, model.njoints):
+        start = model.joints[joint].idx_v
+        for k in range(model.joints[joint].nv):
+            names[start + k] = model.names[joint]
+    return names
+
+
+def _contact_rows(
+    block: _RowBlock, kin: SymbolicKinematics, targets: Sequence[ContactTarget]
+) -> None:
+    """Add the ``contact`` rows of every target (see the module doc)."""
+    for target in targets:
+        name = target.surface.name
+        R, p = kin.frame_placement(target.surface.frame, target.surface.offset)
+        block.add(
+            "contact",
+            p - ca.DM(target.placement.translation),
+            0.0,
+            0.0,
+            [f"{name} position {axis}" for axis in "xyz"],
+        )
+        rotation = np.asarray(target.placement.rotation)
+        if target.kind == "fixed":
+            E = ca.DM(rotation).T @ R
+            block.add(
+                "contact",
+                _vee_antisymmetric(E),
+                0.0,
+                0.0,
+                [f"{name} orientation {axis}" for axis in "xyz"],
+            )
+        elif target.kind == "normal":
+            z = R[:, 2]
+            block.add(
+                "contact",
+                ca.vertcat(
+                    ca.dot(ca.DM(rotation[:, 0]), z),
+                    ca.dot(ca.DM(rotation[:, 1]), z),
+                ),
+                0.0,
+                0.0,
+                [f"{name} normal t1", f"{name} normal t2"],
+            )
+            block.add(
+                "contact",
+                ca.dot(ca.DM(rotation[:, 2]), z),
+                0.0,
+                np.inf,
+                [f"{name} normal sign"],
+            )
 
 
 def build_posture_problem(
@@ -665,9 +1136,10 @@ def build_posture_problem(
     collision_margin: float = DEFAULT_COLLISION_MARGIN,
     collision_pairs: Sequence[tuple[int, int]] | None = None,
     collision_activation: float | None = DEFAULT_COLLISION_ACTIVATION,
+    environment: Environment | None = None,
     ground: bool = True,
-    ground_height: float = 0.0,
-    ground_margin: float = 0.0,
+    environment_margin: float = 0.0,
+    environment_activation: float | None = DEFAULT_ENVIRONMENT_ACTIVATION,
     weights: CostWeights | None = None,
     friction_cone: FrictionCone = "pyramid",
     cone_sides: int = DEFAULT_CONE_SIDES,
@@ -702,9 +1174,14 @@ def build_posture_problem(
             posture [m] are only checked at the solution (and added by
             :func:`~posegen.solve.solve_posture` if violated); None
             constrains all pairs from the start.
-        ground: Keep non-contact capsules above the ground plane.
-        ground_height: Height of the ground plane [m].
-        ground_margin: Clearance above the ground [m].
+        environment: The obstacles every link avoids; default
+            :func:`posegen.environment.default_environment` of the
+            targets (a floor under the lowest contact point and a support
+            patch under each contact).
+        ground: With the default environment, include its floor.
+        environment_margin: Minimum capsule-obstacle distance [m].
+        environment_activation: Like ``collision_activation``, for
+            capsule-obstacle pairs [m].
         weights: Cost weights.
         friction_cone: ``"pyramid"`` or ``"circular"``.
         cone_sides: Number of pyramid sides (>= 4).
@@ -737,14 +1214,22 @@ def build_posture_problem(
         raise InvalidInputError("cone_sides", cone_sides, "expected >= 4")
     if not 0 < torque_ratio <= 1:
         raise InvalidInputError("torque_ratio", torque_ratio, "in (0, 1]")
-    if collision_margin < 0:
-        raise InvalidInputError("collision_margin", collision_margin, ">= 0")
+    for key, value in (
+        ("collision_margin", collision_margin),
+        ("environment_margin", environment_margin),
+    ):
+        if not (math.isfinite(value) and value >= 0):
+            raise InvalidInputError(key, value, "expected a finite value >= 0")
     weights = CostWeights() if weights is None else weights
     targets = tuple(targets)
     model = robot.model
     kin = symbolic_kinematics(model)
     g = np.asarray(gravity, dtype=float).reshape(3)
     g_norm = float(np.linalg.norm(g))
+    if not (math.isfinite(g_norm) and g_norm > 0):
+        raise InvalidInputError(
+            "gravity", gravity, "expected a non-zero vector"
+        )
     mass = kin.mass
     weight = mass * g_norm
     if isinstance(reference, str):
@@ -756,6 +1241,15 @@ def build_posture_problem(
                 "reference", reference, f"expected {model.nq} entries"
             )
     q_ref = shifted_reference(robot, targets, q_reference)
+    if environment is None:
+        # A point contact has no surface orientation: it gets no patch
+        # (its obstacle is unknown), but it bounds the floor.
+        environment = default_environment(
+            [(t.surface.name, t.placement, t.surface.points) for t in targets],
+            floor=ground,
+            vertical=-g / g_norm,
+            patches=[t.kind != "point" for t in targets],
+        )
 
     friction_scale = (
         math.cos(math.pi / cone_sides) if friction_cone == "pyramid" else 1.0
@@ -787,9 +1281,11 @@ def build_posture_problem(
     # Variables ------------------------------------------------------------
     q = kin.q
     point_frames: list[tuple[str, np.ndarray]] = []
+    point_names: list[str] = []
     for target in targets:
-        for local in target.local_points:
+        for k, local in enumerate(target.local_points):
             point_frames.append((target.surface.frame, local))
+            point_names.append(f"{target.surface.name}_{k}")
     n_points = len(point_frames)
     force_scale = weight / n_points
     phi = ca.SX.sym("phi", 3 * n_points)
@@ -799,103 +1295,163 @@ def build_posture_problem(
         else 0
     )
     phis = [ca.SX.sym(f"phi_{k}", 3 * n_points) for k in range(n_sets)]
-    x = ca.vertcat(q, phi, *phis)
 
-    rows: list[tuple[str, ca.SX, np.ndarray, np.ndarray]] = []
-
-    def add(name: str, expr: ca.SX, lb: npt.ArrayLike, ub: npt.ArrayLike):
-        """Append a block of constraints ``lb <= expr <= ub``."""
-        size = int(expr.numel())
-        if size == 0:
-            return
-        rows.append(
-            (
-                name,
-                expr,
-                np.broadcast_to(np.asarray(lb, float), (size,)).copy(),
-                np.broadcast_to(np.asarray(ub, float), (size,)).copy(),
-            )
-        )
-
+    block = _RowBlock()
     # Built from kin.q, an SX symbol, so the result is SX.
     config = cast(ca.SX, kin.configuration_constraints())
-    add("configuration", config, 0.0, 0.0)
-
-    contact_rows = []
-    for target in targets:
-        R, p = kin.frame_placement(target.surface.frame, target.surface.offset)
-        contact_rows.append(p - ca.DM(target.placement.translation))
-        if target.surface.kind == "surface":
-            E = ca.DM(target.placement.rotation).T @ R
-            contact_rows.append(_vee_antisymmetric(E))
-    add("contact", ca.vertcat(*contact_rows), 0.0, 0.0)
+    block.add(
+        "configuration",
+        config,
+        0.0,
+        0.0,
+        [f"configuration {k}" for k in range(int(config.numel()))],
+    )
+    _contact_rows(block, kin, targets)
 
     tau = kin.static_torques(point_frames, force_scale * phi, g)
-    add("equilibrium", tau[:6] / weight, 0.0, 0.0)
+    block.add(
+        "equilibrium",
+        tau[:6] / weight,
+        0.0,
+        0.0,
+        [
+            f"free-flyer {kind} {axis}"
+            for kind in ("force", "moment")
+            for axis in "xyz"
+        ],
+    )
     effort = np.asarray(robot.effort_limits, dtype=float)
     rows_torque = [
         j
         for j in range(6, model.nv)
         if robot.actuated[j] and np.isfinite(effort[j]) and effort[j] > 0
     ]
+    joint_names = _joint_row_names(model)
     if rows_torque:
-        torque = ca.vertcat(*[tau[j] / effort[j] for j in rows_torque])
-        add("torque", torque, -torque_ratio, torque_ratio)
+        block.add(
+            "torque",
+            ca.vertcat(*[tau[j] / effort[j] for j in rows_torque]),
+            -torque_ratio,
+            torque_ratio,
+            [f"torque {joint_names[j]}" for j in rows_torque],
+        )
 
     friction_rows = []
-    for force_set in [phi, *phis]:
+    friction_labels: list[str] = []
+    for set_index, force_set in enumerate([phi, *phis]):
         index = 0
+        prefix = "" if set_index == 0 else f"g_{set_index - 1} "
         for target in targets:
             for _ in range(len(target.surface.points)):
-                friction_rows.append(
-                    _friction_rows(
-                        force_set[3 * index : 3 * index + 3],
-                        target.placement.rotation,
-                        target.friction,
-                        friction_cone,
-                        cone_sides,
-                    )
+                rows = _friction_rows(
+                    force_set[3 * index : 3 * index + 3],
+                    target.placement.rotation,
+                    target.friction,
+                    friction_cone,
+                    cone_sides,
+                )
+                friction_rows.append(rows)
+                friction_labels.extend(
+                    [f"{prefix}{point_names[index]} unilateral"]
+                    + [
+                        f"{prefix}{point_names[index]} cone {k}"
+                        for k in range(int(rows.numel()) - 1)
+                    ]
                 )
                 index += 1
-    add("friction", ca.vertcat(*friction_rows), 0.0, np.inf)
+    block.add(
+        "friction", ca.vertcat(*friction_rows), 0.0, np.inf, friction_labels
+    )
 
+    capsules = fit_capsules(robot)
     kept: list[tuple[int, int]] = []
     dropped: list[tuple[int, int]] = []
     constrained: list[tuple[int, int]] = []
     if collisions:
-        kept, dropped, constrained, distances, bounds = _collision_pairs(
+        kept, dropped, constrained, bounds = _collision_pairs(
             robot,
             q_ref,
             collision_margin,
             collision_pairs,
             collision_activation,
         )
-        add("collision", distances, bounds, np.inf)
-    if ground:
-        capsules = fit_capsules(robot)
-        clearances = [
-            capsule_ground_clearances_sx(kin, capsules[k], ground_height)
-            for k in _ground_capsules(robot, targets)
-        ]
-        if clearances:
-            add("ground", ca.vertcat(*clearances), ground_margin, np.inf)
+        if constrained:
+            block.add(
+                "collision",
+                ca.vertcat(
+                    *[
+                        capsule_distance_sx(kin, capsules[a], capsules[b])
+                        for a, b in constrained
+                    ]
+                ),
+                bounds,
+                np.inf,
+                [_pair_label(capsules, a, b) for a, b in constrained],
+            )
+
+    env_candidates = environment_candidates(robot, targets, environment)
+    A, B, radii = capsule_world_segments(model, capsules, q_ref)
+    env_values = environment_distances(
+        A, B, radii, environment.obstacles, env_candidates
+    )
+    env_limit = (
+        np.inf
+        if environment_activation is None
+        else max(environment_activation, environment_margin)
+    )
+    env_active = [
+        p for p, d in zip(env_candidates, env_values) if d < env_limit
+    ]
+    plane_variables, separating = _environment_rows(
+        block, kin, capsules, environment, env_active, environment_margin
+    )
+    logger.info(
+        "environment: %d obstacles, %d capsule-obstacle pairs (%d "
+        "constrained at first, %d with a separating plane)",
+        len(environment),
+        len(env_candidates),
+        len(env_active),
+        len(separating),
+    )
 
     com = kin.com()
     if com_region is not None:
         H = ca.DM(com_region.H)
-        add("com region", H @ com - ca.DM(com_region.b), -np.inf, 0.0)
+        block.add(
+            "com region",
+            H @ com - ca.DM(com_region.b),
+            -np.inf,
+            0.0,
+            [f"facet {i}" for i in range(com_region.H.shape[0])],
+        )
     if n_sets:
         assert accelerations is not None
-        world_points = np.concatenate([t.world_points for t in targets])
+        # Actual contact points: a normal-aligned contact's points turn
+        # with its free yaw.
+        world_points = [
+            kin.point_position(frame, local) for frame, local in point_frames
+        ]
         robust_rows = []
+        robust_labels = []
         for k, g_k in enumerate(np.asarray(accelerations.accelerations)):
             forces = ca.reshape(force_scale * phis[k], 3, n_points)
             total = ca.sum2(forces) + mass * ca.DM(g_k)
             moment = mass * ca.cross(com, ca.DM(g_k))
             for i in range(n_points):
-                moment += ca.cross(ca.DM(world_points[i]), forces[:, i])
+                moment += ca.cross(world_points[i], forces[:, i])
             robust_rows.append(ca.vertcat(total, moment) / weight)
-        add("robust equilibrium", ca.vertcat(*robust_rows), 0.0, 0.0)
+            robust_labels.extend(
+                f"g_{k} {kind} {axis}"
+                for kind in ("force", "moment")
+                for axis in "xyz"
+            )
+        block.add(
+            "robust equilibrium",
+            ca.vertcat(*robust_rows),
+            0.0,
+            0.0,
+            robust_labels,
+        )
 
     # Cost -----------------------------------------------------------------
     q_ref_dm = ca.DM(q_ref)
@@ -907,18 +1463,14 @@ def build_posture_problem(
         + weights.forces / n_points * ca.sumsqr(ca.vertcat(phi, *phis))
     )
 
-    groups = []
-    start = 0
-    for name, expr, _, _ in rows:
-        stop = start + int(expr.numel())
-        groups.append((name, start, stop))
-        start = stop
-    constraints = ca.vertcat(*[r[1] for r in rows])
-    lbg = np.concatenate([r[2] for r in rows])
-    ubg = np.concatenate([r[3] for r in rows])
+    constraints, lbg, ubg, groups, labels = block.assemble()
+    x = ca.vertcat(q, phi, *phis, *plane_variables)
     nx = int(x.numel())
+    n_planes = 4 * len(plane_variables)
     lbx = np.full(nx, -np.inf)
     ubx = np.full(nx, np.inf)
+    lbx[nx - n_planes :] = _plane_lower(n_planes)
+    ubx[nx - n_planes :] = -_plane_lower(n_planes)
     lower = np.asarray(robot.lower_limits, dtype=float)
     upper = np.asarray(robot.upper_limits, dtype=float)
     # The free-flyer's limits are meaningless (infinite or huge): bound the
@@ -946,7 +1498,8 @@ def build_posture_problem(
         ubg=ubg,
         lbx=lbx,
         ubx=ubx,
-        groups=tuple(groups),
+        groups=groups,
+        labels=labels,
         point_frames=tuple(point_frames),
         n_points=n_points,
         n_force_sets=n_sets,
@@ -954,6 +1507,11 @@ def build_posture_problem(
         collision_candidates=tuple(kept),
         dropped_pairs=tuple(dropped),
         collision_margin=float(collision_margin),
+        environment=environment,
+        environment_margin=float(environment_margin),
+        environment_pairs=tuple(env_active),
+        environment_candidates=tuple(env_candidates),
+        separating=tuple(separating),
         friction_cone=friction_cone,
         cone_sides=int(cone_sides),
     )

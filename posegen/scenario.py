@@ -14,11 +14,27 @@ A scenario document::
 z axis is the contact normal into the robot. ``robust`` takes exactly one
 of ``{"lozenge": gm}``, ``{"square": gm}`` [m/s^2],
 ``{"ball": r, "vertices": k}`` or ``{"accelerations": [[gx, gy, gz], ...]}``
-(absolute vectors). Optional keys: ``"name"``, ``"ground"`` (default
-true), ``"collision_margin"`` [m], and the section II-B safeguards of the
-CoM regions, ``"com_ball": {"center": [x, y, z], "radius": r}`` [m] and
-``"force_limit"`` [N] per force component, which bilateral contacts
-(e.g. both hands squeezing an object) need to bound their regions.
+(absolute vectors). Optional keys: ``"name"``, ``"collision_margin"``
+[m], and the section II-B safeguards of the CoM regions, ``"com_ball":
+{"center": [x, y, z], "radius": r}`` [m] and ``"force_limit"`` [N] per
+force component, which bilateral contacts (e.g. both hands squeezing an
+object) need to bound their regions.
+
+A contact's ``"kind"`` is ``"fixed"`` (6D placement, the default for
+planar surfaces), ``"normal"`` (the surface normal along the target's z
+axis, free yaw about it) or ``"point"`` (position only, the default for
+point surfaces). Its ``"surface"`` is a catalog name or an inline
+surface ``{"name", "frame", "offset": {"position": [x, y, z], "rpy":
+[r, p, y]}, "points": [[x, y, 0], ...]}`` [m, rad] (see
+:func:`robots.custom_surface`).
+
+``"environment"`` lists the obstacles every link avoids (see
+:func:`posegen.environment.obstacle_from_dict`): ``{"type": "plane",
+"name", "point", "normal"}``, ``{"type": "box", "name", "center", "rpy",
+"size"}``, ``{"type": "bar", "name", "a", "b", "radius"}``. Without it,
+the environment is built from the contacts: a floor under the lowest
+contact point (unless ``"ground": false``) and a support patch under each
+contact.
 """
 
 from __future__ import annotations
@@ -33,13 +49,22 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from robots import RobotModel, list_robots, load_robot
+from robots import (
+    ContactSurface,
+    RobotModel,
+    RobotsError,
+    custom_surface,
+    list_robots,
+    load_robot,
+)
 from robust_region import accelerations as acc
 from robust_region.accelerations import AccelerationSet
 from robust_region.stance import ComBall
 
-from .exceptions import ScenarioError
+from .environment import Environment, environment_from_list
+from .exceptions import InvalidInputError, ScenarioError
 from .problem import (
+    CONTACT_KINDS,
     DEFAULT_COLLISION_MARGIN,
     ContactTarget,
     Formulation,
@@ -58,8 +83,10 @@ _KEYS = {
     "collision_margin",
     "com_ball",
     "force_limit",
+    "environment",
 }
-_CONTACT_KEYS = {"surface", "position", "rpy", "friction"}
+_CONTACT_KEYS = {"surface", "position", "rpy", "friction", "kind"}
+_SURFACE_KEYS = {"name", "frame", "offset", "points", "kind"}
 _ROBUST_KINDS = ("lozenge", "square", "ball", "accelerations")
 
 
@@ -72,12 +99,18 @@ class ContactSpec:
         position: Surface frame position in the world (3,) [m].
         rpy: Surface frame roll, pitch, yaw (3,) [rad].
         friction: Friction coefficient [-].
+        kind: ``"fixed"``, ``"normal"``, ``"point"`` or None (the
+            surface's default).
+        inline: The inline surface object (validated JSON) when the
+            surface is defined in the scenario, else None.
     """
 
     surface: str
     position: tuple[float, float, float]
     rpy: tuple[float, float, float]
     friction: float
+    kind: str | None = None
+    inline: Mapping[str, Any] | None = None
 
     @property
     def placement(self) -> pin.SE3:
@@ -103,6 +136,8 @@ class Scenario:
             safeguard, e.g. for bilateral grasps).
         force_limit: Optional per-component force bound of the regions
             [N].
+        environment: The obstacles, or None to build them from the
+            contacts.
     """
 
     name: str
@@ -115,6 +150,7 @@ class Scenario:
     collision_margin: float
     com_ball: ComBall | None = None
     force_limit: float | None = None
+    environment: Environment | None = None
 
     def load_robot(self) -> RobotModel:
         """The scenario's robot (cached by :func:`robots.load_robot`)."""
@@ -133,15 +169,20 @@ class Scenario:
         robot = self.load_robot() if robot is None else robot
         targets = []
         for index, spec in enumerate(self.contacts):
-            if spec.surface not in robot.surfaces:
+            key = f"contacts[{index}].surface"
+            if spec.inline is not None:
+                surface = _inline_surface(robot, spec.inline, key)
+            elif spec.surface in robot.surfaces:
+                surface = robot.surfaces[spec.surface]
+            else:
                 raise ScenarioError(
-                    f"contacts[{index}].surface",
+                    key,
                     f"unknown surface {spec.surface!r} of {robot.name}; "
                     f"valid: {', '.join(sorted(robot.surfaces))}",
                 )
             targets.append(
                 ContactTarget(
-                    robot.surfaces[spec.surface], spec.placement, spec.friction
+                    surface, spec.placement, spec.friction, spec.kind
                 )
             )
         return targets
@@ -183,6 +224,7 @@ class Scenario:
             "collision_margin": self.collision_margin,
             "com_ball": self.com_ball,
             "force_limit": self.force_limit,
+            "environment": self.environment,
         }
         kwargs.update(options)
         return build_posture_problem(robot, self.targets(robot), **kwargs)
@@ -275,21 +317,91 @@ def _parse_contact(value: Any, index: int) -> ContactSpec:
     key = f"contacts[{index}]"
     if not isinstance(value, dict):
         raise ScenarioError(key, f"expected an object, got {value!r}")
-    for name in sorted(_CONTACT_KEYS - {"rpy"}):
+    for name in sorted(_CONTACT_KEYS - {"rpy", "kind"}):
         if name not in value:
             raise ScenarioError(f"{key}.{name}", "missing")
     extra = set(value) - _CONTACT_KEYS
     if extra:
         raise ScenarioError(f"{key}.{sorted(extra)[0]}", "unknown key")
     surface = value["surface"]
-    if not isinstance(surface, str):
-        raise ScenarioError(f"{key}.surface", "expected a string")
+    inline = None
+    if isinstance(surface, dict):
+        inline = _parse_inline_surface(surface, f"{key}.surface")
+        surface = inline["name"]
+    elif not isinstance(surface, str):
+        raise ScenarioError(
+            f"{key}.surface", "expected a surface name or an object"
+        )
+    kind = value.get("kind")
+    if kind is not None and kind not in CONTACT_KINDS:
+        raise ScenarioError(
+            f"{key}.kind",
+            f"expected one of {', '.join(CONTACT_KINDS)}, got {kind!r}",
+        )
     return ContactSpec(
         surface=surface,
         position=_vector3(value["position"], f"{key}.position"),
         rpy=_vector3(value.get("rpy", [0.0, 0.0, 0.0]), f"{key}.rpy"),
         friction=_number(value["friction"], f"{key}.friction", positive=True),
+        kind=kind,
+        inline=inline,
     )
+
+
+def _parse_inline_surface(value: dict[str, Any], key: str) -> dict[str, Any]:
+    """Validate an inline surface object (the robot is not loaded)."""
+    extra = set(value) - _SURFACE_KEYS
+    if extra:
+        raise ScenarioError(f"{key}.{sorted(extra)[0]}", "unknown key")
+    for name in ("name", "frame", "points"):
+        if name not in value:
+            raise ScenarioError(f"{key}.{name}", "missing")
+    for name in ("name", "frame"):
+        if not isinstance(value[name], str) or not value[name]:
+            raise ScenarioError(f"{key}.{name}", "expected a string")
+    offset = value.get("offset", {})
+    if not isinstance(offset, dict) or set(offset) - {"position", "rpy"}:
+        raise ScenarioError(
+            f"{key}.offset", 'expected {"position": [..], "rpy": [..]}'
+        )
+    points = value["points"]
+    if not isinstance(points, list) or not points:
+        raise ScenarioError(f"{key}.points", "expected a non-empty list")
+    kind = value.get("kind", "surface" if len(points) > 1 else "point")
+    if kind not in ("surface", "point"):
+        raise ScenarioError(f"{key}.kind", "expected 'surface' or 'point'")
+    return {
+        "name": value["name"],
+        "frame": value["frame"],
+        "position": _vector3(
+            offset.get("position", [0.0, 0.0, 0.0]), f"{key}.offset.position"
+        ),
+        "rpy": _vector3(
+            offset.get("rpy", [0.0, 0.0, 0.0]), f"{key}.offset.rpy"
+        ),
+        "points": [
+            _vector3(p, f"{key}.points[{i}]") for i, p in enumerate(points)
+        ],
+        "kind": kind,
+    }
+
+
+def _inline_surface(
+    robot: RobotModel, spec: Mapping[str, Any], key: str
+) -> ContactSurface:
+    """Build an inline surface on the robot (our errors as ScenarioError)."""
+    try:
+        return custom_surface(
+            robot,
+            spec["name"],
+            spec["frame"],
+            spec["position"],
+            spec["rpy"],
+            spec["points"],
+            kind=spec["kind"],
+        )
+    except (RobotsError, ValueError) as exn:
+        raise ScenarioError(key, str(exn)) from exn
 
 
 def parse_scenario(data: Any, *, name: str = "scenario") -> Scenario:
@@ -352,12 +464,23 @@ def parse_scenario(data: Any, *, name: str = "scenario") -> Scenario:
             "collision_margin",
         ),
         com_ball=_parse_com_ball(data.get("com_ball")),
+        environment=_parse_environment(data.get("environment")),
         force_limit=(
             None
             if data.get("force_limit") is None
             else _number(data["force_limit"], "force_limit", positive=True)
         ),
     )
+
+
+def _parse_environment(value: Any) -> Environment | None:
+    """The ``environment`` list, or None."""
+    if value is None:
+        return None
+    try:
+        return environment_from_list(value)
+    except InvalidInputError as exn:
+        raise ScenarioError(exn.field, exn.reason) from exn
 
 
 def _parse_com_ball(value: Any) -> ComBall | None:

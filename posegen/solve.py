@@ -2,9 +2,19 @@
 
 The solver (``casadi.nlpsol`` with exact Hessians, MUMPS) is created once
 per problem and option set and cached, so repeated solves of one problem
-only pay for IPOPT. Every solve checks ``stats()["success"]`` and
-``return_status`` and the constraint violations at the returned point; a
-failure raises :class:`~posegen.exceptions.PostureSolveError`.
+only pay for IPOPT.
+
+A result is judged by its verified residuals, not by IPOPT's status
+string alone: IPOPT sometimes ends with ``Solved_To_Acceptable_Level``,
+``Error_In_Step_Computation`` or ``Restoration_Failed`` at a point whose
+constraint violations are about 1e-12. Every returned point is checked
+(constraint rows, then every capsule pair numerically, then the real
+meshes, see :func:`solve_posture`); a posture is accepted when all hold,
+and :attr:`PostureSolution.accepted_by` says whether by the status or by
+the residuals. A failure raises
+:class:`~posegen.exceptions.PostureSolveError` naming every violated
+group, its largest violation and where, and (``diagnose=True``) the
+groups an elastic re-solve had to relax.
 """
 
 from __future__ import annotations
@@ -19,13 +29,36 @@ import casadi as ca
 import numpy as np
 import numpy.typing as npt
 
+from robots import fit_capsules
+
 from .exceptions import PostureSolveError
 from .problem import PostureProblem
 
 logger = logging.getLogger(__name__)
 
-#: Statuses accepted as a solution.
+#: Statuses that mean IPOPT found a local optimum.
 ACCEPTED_STATUSES: frozenset[str] = frozenset({"Solve_Succeeded"})
+
+#: Statuses whose returned point is accepted when its residuals verify
+#: (IPOPT ended at a feasible point without certifying optimality).
+RESIDUAL_STATUSES: frozenset[str] = frozenset(
+    {
+        "Solved_To_Acceptable_Level",
+        "Error_In_Step_Computation",
+        "Restoration_Failed",
+        "Maximum_Iterations_Exceeded",
+        "Search_Direction_Becomes_Too_Small",
+        "Feasible_Point_Found",
+    }
+)
+
+#: Contact error of the start posture [m] beyond which a phase-one solve
+#: (no collision or environment rows) provides the start.
+DEFAULT_PHASE_ONE_THRESHOLD: float = 0.05
+
+#: Largest mesh (convex hull) penetration accepted [m], self and
+#: environment.
+DEFAULT_PENETRATION_TOL: float = 0.005
 
 #: Largest constraint violation accepted at the returned point (scaled
 #: NLP units: [m], [-] or fractions of the weight / effort).
@@ -59,6 +92,10 @@ class PostureSolution:
         iterations: IPOPT iterations.
         time_s: Wall time of the solve [s] (solver creation excluded).
         violations: Largest violation of each constraint group.
+        accepted_by: ``"status"`` (IPOPT reported success) or
+            ``"residuals"`` (IPOPT ended with another status at a point
+            whose residuals all verify: feasible, optimality not
+            certified).
     """
 
     problem: PostureProblem
@@ -72,6 +109,7 @@ class PostureSolution:
     iterations: int
     time_s: float
     violations: Mapping[str, float]
+    accepted_by: str = "status"
 
 
 def _solver(problem: PostureProblem, options: dict[str, Any]) -> ca.Function:
@@ -102,6 +140,10 @@ def solve_posture(
     *,
     feasibility_tol: float = DEFAULT_FEASIBILITY_TOL,
     max_collision_rounds: int = 4,
+    mesh_check: bool = True,
+    penetration_tol: float = DEFAULT_PENETRATION_TOL,
+    diagnose: bool = True,
+    phase_one_threshold: float = DEFAULT_PHASE_ONE_THRESHOLD,
     **ipopt_options: Any,
 ) -> PostureSolution:
     """Solve the posture NLP.
@@ -112,10 +154,23 @@ def solve_posture(
             (shifted) reference posture.
         feasibility_tol: Largest accepted constraint violation at the
             returned point, in the NLP's scaled units.
-        max_collision_rounds: Rounds of the collision active set: after a
-            solve, candidate capsule pairs closer than the margin (or
-            than twice the margin) at the solution are added to the NLP,
-            which is solved again from the solution.
+        max_collision_rounds: Rounds of the active set: after a solve,
+            candidate capsule pairs (robot-robot and robot-obstacle)
+            closer than the margin plus a band at the solution, measured
+            numerically, are added to the NLP, which is solved again from
+            the solution.
+        mesh_check: Check the returned posture on the real geometry
+            (convex hulls of the collision meshes, with coal): self and
+            environment penetration at most ``penetration_tol``.
+        penetration_tol: See ``mesh_check`` [m].
+        diagnose: On failure, run an elastic re-solve (one penalised
+            slack per constraint group) and report the groups that must
+            be relaxed (:attr:`PostureSolveError.relaxation`).
+        phase_one_threshold: Without ``q0``, when a contact of the
+            reference posture is farther than this from its target [m]
+            (e.g. a foot on a step), first solve the problem without its
+            collision and environment rows (links start inside the step
+            there), and start the full problem from that posture.
         **ipopt_options: IPOPT options (e.g. ``max_iter=100``), over
             :data:`DEFAULT_IPOPT_OPTIONS`.
 
@@ -123,66 +178,344 @@ def solve_posture(
         The posture.
 
     Raises:
-        PostureSolveError: If IPOPT does not report success, or the
-            returned point violates a constraint group by more than
-            ``feasibility_tol``.
+        PostureSolveError: If the returned point violates a constraint
+            group by more than ``feasibility_tol`` (whatever IPOPT's
+            status), a capsule pair is still violated after the active
+            set rounds, or a mesh penetrates by more than
+            ``penetration_tol``.
     """
     options = {**DEFAULT_IPOPT_OPTIONS, **ipopt_options}
     elapsed = 0.0
     iterations = 0
     current = problem._functions.get("extended", problem)
-    for _ in range(max_collision_rounds):
-        solution = _solve_once(current, q0, options, feasibility_tol)
-        elapsed += solution.time_s
-        iterations += solution.iterations
-        q0 = solution.q
-        distances = current.candidate_distances(solution.q)
-        close = [
-            pair
-            for pair, d in zip(current.collision_candidates, distances)
-            if d < 2.0 * current.collision_margin + 1e-3
-        ]
-        violated = distances < current.collision_margin - feasibility_tol
-        extended = current.with_collision_pairs(close)
-        if not violated.any():
-            break
-        if extended is current:
-            raise PostureSolveError(
-                solution.status,
-                iterations,
-                "collision",
-                dict(solution.violations),
+    x_previous: np.ndarray | None = None
+    if q0 is None and _far_from_contacts(current, phase_one_threshold):
+        x_previous = _phase_one(current, options)
+        q0 = x_previous[: current.nq]
+    try:
+        for _ in range(max_collision_rounds):
+            solution = _solve_once(
+                current, q0, x_previous, options, feasibility_tol
             )
-        logger.debug("collision active set: %d pairs added", len(close))
-        current = extended
-    else:
-        violations = dict(solution.violations)
-        violations["collision"] = float(
-            np.max(current.collision_margin - distances, initial=0.0)
-        )
-        raise PostureSolveError(
-            "Collision_Active_Set_Not_Converged",
-            iterations,
-            "collision",
-            violations,
-        )
+            elapsed += solution.time_s
+            iterations += solution.iterations
+            q0 = solution.q
+            x_previous = solution.x
+            close_self, close_env, worst = _close_pairs(
+                current, solution.q, feasibility_tol
+            )
+            extended = current.with_active_pairs(close_self, close_env)
+            if worst is None:
+                break
+            if extended is current:
+                raise PostureSolveError(
+                    solution.status,
+                    iterations,
+                    worst[0],
+                    dict(solution.violations),
+                    [worst],
+                )
+            logger.debug(
+                "active set: %d collision and %d environment pairs added",
+                len(extended.collision_pairs) - len(current.collision_pairs),
+                len(extended.environment_pairs)
+                - len(current.environment_pairs),
+            )
+            current = extended
+        else:
+            violations = dict(solution.violations)
+            assert worst is not None
+            violations[worst[0]] = worst[1]
+            raise PostureSolveError(
+                "Collision_Active_Set_Not_Converged",
+                iterations,
+                worst[0],
+                violations,
+                [worst],
+            )
+    except PostureSolveError as error:
+        if diagnose and error.relaxation is None:
+            error = _with_relaxation(error, current, q0, x_previous, options)
+        raise error from None
     if current is not problem:
         # Keep the enlarged problem for later solves of the same scenario.
         problem._functions["extended"] = current
+    if mesh_check:
+        _check_meshes(current, solution, iterations, penetration_tol)
     return replace(
         solution, problem=current, time_s=elapsed, iterations=iterations
     )
 
 
+def _far_from_contacts(problem: PostureProblem, threshold: float) -> bool:
+    """Whether a contact of the start posture misses its target."""
+    x0 = problem.initial_guess()
+    excess = problem.excess(x0)
+    for name, start, stop in problem.groups:
+        if name == "contact" and stop > start:
+            if excess[start:stop].max() > threshold:
+                return True
+    return False
+
+
+def _phase_one(problem: PostureProblem, options: dict[str, Any]) -> np.ndarray:
+    """Solve without the collision and environment rows.
+
+    Returns:
+        The decision vector reached (the start itself if IPOPT fails: the
+        full solve then reports the failure).
+    """
+    key = "phase one" + repr(sorted(options.items()))
+    rows = np.concatenate(
+        [
+            np.arange(start, stop)
+            for name, start, stop in problem.groups
+            if name not in ("collision", "environment")
+        ]
+    ).astype(int)
+    solver = problem._functions.get(key)
+    if solver is None:
+        nlp = {
+            "x": problem.x,
+            "f": problem.cost,
+            "g": problem.constraints[rows.tolist()],
+        }
+        solver = ca.nlpsol(
+            "phase_one",
+            "ipopt",
+            nlp,
+            {"ipopt": options, "print_time": False, "error_on_fail": False},
+        )
+        problem._functions[key] = solver
+    x0 = problem.initial_guess()
+    lbx = np.array(problem.lbx)
+    ubx = np.array(problem.ubx)
+    # Separating planes appear in no kept row: hold them.
+    planes = slice(problem.n_base_variables, problem.nx)
+    lbx[planes] = ubx[planes] = x0[planes]
+    result = solver(
+        x0=x0, lbx=lbx, ubx=ubx, lbg=problem.lbg[rows], ubg=problem.ubg[rows]
+    )
+    x = np.asarray(result["x"], dtype=float).reshape(-1)
+    if not solver.stats().get("success", False):
+        logger.info("phase one: %s", solver.stats().get("return_status"))
+        return x0
+    # Planes re-initialised at the phase-one posture.
+    return problem.initial_guess(
+        x[: problem.nq], x[: problem.n_base_variables]
+    )
+
+
+def _close_pairs(
+    problem: PostureProblem, q: np.ndarray, tol: float
+) -> tuple[
+    list[tuple[int, int]],
+    list[tuple[int, int]],
+    tuple[str, float, str] | None,
+]:
+    """Candidate pairs close at ``q``, and the worst violated one.
+
+    Returns:
+        Self pairs closer than twice the margin plus 1 mm, environment
+        pairs closer than the margin plus 2 cm, and ``(group, violation
+        [m], where)`` of the worst pair closer than its margin (None if
+        none).
+    """
+    from .problem import _capsule_label, _pair_label
+
+    capsules = fit_capsules(problem.robot)
+    worst: tuple[str, float, str] | None = None
+    distances = problem.candidate_distances(q)
+    margin = problem.collision_margin
+    close_self = [
+        pair
+        for pair, d in zip(problem.collision_candidates, distances)
+        if d < 2.0 * margin + 1e-3
+    ]
+    if len(distances) and distances.min() < margin - tol:
+        k = int(np.argmin(distances))
+        a, b = problem.collision_candidates[k]
+        worst = (
+            "collision",
+            float(margin - distances[k]),
+            _pair_label(capsules, a, b),
+        )
+    env = problem.environment_distances(q)
+    env_margin = problem.environment_margin
+    close_env = [
+        pair
+        for pair, d in zip(problem.environment_candidates, env)
+        if d < env_margin + 0.02
+    ]
+    if len(env) and env.min() < env_margin - tol:
+        k = int(np.argmin(env))
+        if worst is None or env_margin - env[k] > worst[1]:
+            capsule, obstacle = problem.environment_candidates[k]
+            worst = (
+                "environment",
+                float(env_margin - env[k]),
+                f"{_capsule_label(capsules, capsule)} / "
+                f"{problem.environment.obstacles[obstacle].name}",
+            )
+    return close_self, close_env, worst
+
+
+def _check_meshes(
+    problem: PostureProblem,
+    solution: PostureSolution,
+    iterations: int,
+    tol: float,
+) -> None:
+    """Raise if the real geometry penetrates by more than ``tol`` [m]."""
+    from .meshes import environment_penetration, self_penetration
+
+    for group, (depth, where) in (
+        ("self penetration", self_penetration(problem.robot, solution.q)),
+        (
+            "environment penetration",
+            environment_penetration(
+                problem.robot, problem.environment, solution.q
+            ),
+        ),
+    ):
+        if depth > tol:
+            violations = dict(solution.violations)
+            violations[group] = depth
+            raise PostureSolveError(
+                "Mesh_Penetration",
+                iterations,
+                group,
+                violations,
+                [(group, depth, where)],
+            )
+
+
+def _with_relaxation(
+    error: PostureSolveError,
+    problem: PostureProblem,
+    q0: npt.ArrayLike | None,
+    x_previous: np.ndarray | None,
+    options: dict[str, Any],
+) -> PostureSolveError:
+    """The same error with the elastic re-solve's relaxation attached."""
+    try:
+        relaxation = relax_groups(problem, q0, x_previous, options)
+    except Exception as exn:  # diagnosis must never hide the real error
+        logger.warning("elastic re-solve failed: %s", exn)
+        return error
+    return PostureSolveError(
+        error.status,
+        error.iterations,
+        error.worst_group,
+        error.violations,
+        error.details,
+        relaxation,
+    )
+
+
+def relax_groups(
+    problem: PostureProblem,
+    q0: npt.ArrayLike | None = None,
+    x_previous: npt.ArrayLike | None = None,
+    options: Mapping[str, Any] | None = None,
+    *,
+    penalty: float = 1e3,
+) -> dict[str, float]:
+    r"""Elastic re-solve: which constraint groups keep the NLP infeasible.
+
+    Solves
+
+    .. math::
+
+        \min_{x, s \ge 0} \; \rho \sum_g s_g + f(x) \quad
+        \text{s.t.} \quad l_i - s_{g(i)} \le c_i(x) \le u_i + s_{g(i)}
+
+    with one slack :math:`s_g` per constraint group (the configuration
+    group, a unit quaternion, stays hard; joint limits stay bounds).
+
+    Args:
+        problem: The problem.
+        q0: Start configuration.
+        x_previous: Start decision vector (e.g. the failed solve's).
+        options: IPOPT options.
+        penalty: :math:`\rho`.
+
+    Returns:
+        Each group's slack at the elastic optimum (NLP units); a group
+        with a positive slack (above 1e-6) had to be relaxed.
+
+    Raises:
+        PostureSolveError: If the elastic problem itself fails.
+    """
+    names = sorted({name for name, _, _ in problem.groups} - {"configuration"})
+    slack = ca.SX.sym("slack", len(names))
+    index = {name: k for k, name in enumerate(names)}
+    g = problem.constraints
+    lower_rows = []
+    upper_rows = []
+    for name, start, stop in problem.groups:
+        for i in range(start, stop):
+            s_i = slack[index[name]] if name in index else 0
+            if np.isfinite(problem.lbg[i]):
+                lower_rows.append(g[i] - problem.lbg[i] + s_i)
+            if np.isfinite(problem.ubg[i]):
+                upper_rows.append(problem.ubg[i] - g[i] + s_i)
+    rows = ca.vertcat(*lower_rows, *upper_rows)
+    nlp = {
+        "x": ca.vertcat(problem.x, slack),
+        "f": problem.cost + penalty * ca.sum1(slack),
+        "g": rows,
+    }
+    solver = ca.nlpsol(
+        "elastic",
+        "ipopt",
+        nlp,
+        {
+            "ipopt": {**DEFAULT_IPOPT_OPTIONS, **(options or {})},
+            "print_time": False,
+            "error_on_fail": False,
+        },
+    )
+    x0 = problem.initial_guess(q0, x_previous)
+    excess = problem.excess(x0)
+    s0 = np.zeros(len(names))
+    for name, start, stop in problem.groups:
+        if name in index and stop > start:
+            s0[index[name]] = max(s0[index[name]], excess[start:stop].max())
+    result = solver(
+        x0=np.concatenate([x0, s0 + 1e-3]),
+        lbx=np.concatenate([problem.lbx, np.zeros(len(names))]),
+        ubx=np.concatenate([problem.ubx, np.full(len(names), np.inf)]),
+        lbg=0.0,
+        ubg=np.inf,
+    )
+    stats = solver.stats()
+    values = np.asarray(result["x"], dtype=float).reshape(-1)
+    slacks = values[problem.nx :]
+    residual = np.asarray(result["g"], dtype=float).reshape(-1)
+    if not stats.get("success", False) and residual.min(initial=0) < -1e-6:
+        raise PostureSolveError(
+            str(stats.get("return_status", "unknown")),
+            int(stats.get("iter_count", -1)),
+            None,
+            {},
+        )
+    return {
+        name: float(value) if value > 1e-6 else 0.0
+        for name, value in zip(names, slacks)
+    }
+
+
 def _solve_once(
     problem: PostureProblem,
     q0: npt.ArrayLike | None,
+    x_previous: np.ndarray | None,
     options: dict[str, Any],
     feasibility_tol: float,
 ) -> PostureSolution:
     """One IPOPT solve, checked (see :func:`solve_posture`)."""
     solver = _solver(problem, options)
-    x0 = problem.initial_guess(q0)
+    x0 = problem.initial_guess(q0, x_previous)
     start = time.perf_counter()
     result = solver(
         x0=x0,
@@ -197,16 +530,30 @@ def _solve_once(
     iterations = int(stats.get("iter_count", -1))
     x = np.asarray(result["x"], dtype=float).reshape(-1)
     violations = problem.violations(x)
-    worst = worst_group(violations, feasibility_tol)
-    if not stats.get("success", False) or status not in ACCEPTED_STATUSES:
-        logger.warning(
+    details = problem.violation_details(x, feasibility_tol)
+    succeeded = bool(stats.get("success", False)) and (
+        status in ACCEPTED_STATUSES
+    )
+    if details or not (succeeded or status in RESIDUAL_STATUSES):
+        logger.info(
             "posture solve failed: %s after %d iterations", status, iterations
         )
         raise PostureSolveError(
-            status, iterations, worst_group(violations, 0.0), violations
+            status,
+            iterations,
+            details[0][0] if details else None,
+            violations,
+            details,
         )
-    if worst is not None:
-        raise PostureSolveError(status, iterations, worst, violations)
+    accepted_by = "status" if succeeded else "residuals"
+    if not succeeded:
+        logger.info(
+            "IPOPT ended with %s; accepted by its residuals (largest "
+            "violation %.2g <= %.2g)",
+            status,
+            max(violations.values()),
+            feasibility_tol,
+        )
     q, forces, force_sets = problem.unpack(x)
     for array in (x, q, forces, force_sets):
         array.setflags(write=False)
@@ -225,4 +572,5 @@ def _solve_once(
         iterations=iterations,
         time_s=elapsed,
         violations=violations,
+        accepted_by=accepted_by,
     )

@@ -104,9 +104,9 @@ def test_contact_errors():
 
 def test_unknown_surface():
     data = copy.deepcopy(VALID)
-    data["contacts"][0]["surface"] = "left_knee"
+    data["contacts"][0]["surface"] = "left_elbow"
     scenario = parse_scenario(data)
-    with pytest.raises(ScenarioError, match="unknown surface 'left_knee'"):
+    with pytest.raises(ScenarioError, match="unknown surface 'left_elbow'"):
         scenario.targets()
 
 

@@ -249,4 +249,12 @@ def test_unreachable_contact_raises():
     assert error.status in str(error)
     assert error.status != "Solve_Succeeded"
     assert error.iterations > 0
-    assert "worst violated group 'contact'" in str(error)
+    assert "violated: contact" in str(error)
+    # Where: the unreachable hand, not the feet.
+    group, value, where = error.details[0]
+    assert group == "contact" and where.startswith("right_hand position")
+    assert value > 0.3  # [m]: the hand stops about 0.5 m short
+    # The elastic re-solve names the groups that must be relaxed.
+    assert error.relaxation is not None
+    assert error.relaxation["contact"] > 0.1  # [m]
+    assert "elastic re-solve: feasible only by relaxing" in str(error)
