@@ -1,0 +1,192 @@
+"""Witness-generated posture suite (benchmarks/posture_suite.py)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from robots import check_collisions, load_robot, surface_placement
+
+PATH = Path(__file__).resolve().parents[1] / "benchmarks/posture_suite.py"
+ROBOTS = ("talos", "g1", "romeo")
+RUNNER_ROBOTS = ("g1", "romeo")
+SEED = 0
+
+
+def _load_module() -> Any:
+    spec = importlib.util.spec_from_file_location("posture_suite", PATH)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["posture_suite"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+suite = _load_module()
+
+
+@pytest.fixture(scope="module")
+def generated() -> tuple[list[Any], Any]:
+    """Scenarios (5 per robot, seed 0) and the generation counts."""
+    stats = suite.GenerationStats()
+    scenarios = suite.generate_suite(ROBOTS, 15, SEED, stats=stats)
+    return scenarios, stats
+
+
+def _independent_torques(
+    robot: Any, q: np.ndarray, targets: Any, forces: np.ndarray
+) -> np.ndarray:
+    """tau = g(q) - sum J_i^T f_i, point Jacobians from frame Jacobians."""
+    model = robot.model
+    data = model.createData()
+    tau = pin.computeGeneralizedGravity(model, data, q).copy()
+    pin.framesForwardKinematics(model, data, q)
+    index = 0
+    for target in targets:
+        frame_id = model.getFrameId(target.surface.frame)
+        J = pin.computeFrameJacobian(
+            model, data, q, frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
+        frame = data.oMf[frame_id]
+        surface = frame * target.surface.offset
+        for point in target.surface.points:
+            world = surface.act(np.asarray(point, dtype=float))
+            lever = world - frame.translation
+            J_point = J[:3] - pin.skew(lever) @ J[3:]
+            tau -= J_point.T @ forces[index]
+            index += 1
+    assert index == len(forces)
+    return tau
+
+
+def test_generator_counts(generated: tuple[list[Any], Any]) -> None:
+    """At least 5 scenarios per robot, every family represented."""
+    scenarios, stats = generated
+    assert len(scenarios) >= 15
+    for robot in ROBOTS:
+        assert sum(s.robot == robot for s in scenarios) >= 5
+    assert {s.family for s in scenarios} == set(suite.FAMILIES)
+    assert sum(stats.kept.values()) == len(scenarios)
+    assert sum(stats.attempts.values()) == len(scenarios) + sum(
+        stats.rejected.values()
+    )
+
+
+def test_witness_equilibrium_independent(
+    generated: tuple[list[Any], Any],
+) -> None:
+    """Witness forces satisfy whole-body equilibrium, torques, friction."""
+    scenarios, _ = generated
+    for scenario in scenarios:
+        robot = load_robot(scenario.robot)
+        q = scenario.witness
+        forces = scenario.forces
+        tau = _independent_torques(robot, q, scenario.targets, forces)
+        weight = pin.computeTotalMass(robot.model) * 9.81
+        assert np.max(np.abs(tau[:6])) <= 1e-6 * weight, scenario.name
+        limits = robot.effort_limits
+        mask = robot.actuated & np.isfinite(limits) & (limits > 0)
+        assert np.all(np.abs(tau[mask]) <= limits[mask] * (1 + 1e-6))
+        friction = [
+            t.friction for t in scenario.targets for _ in t.surface.points
+        ]
+        normals = [
+            t.normal for t in scenario.targets for _ in t.surface.points
+        ]
+        for f, n, mu in zip(forces, normals, friction):
+            fn = float(n @ f)
+            ft = float(np.linalg.norm(f - fn * n))
+            assert fn >= -1e-6 * weight
+            assert ft <= mu * fn + 1e-6 * weight
+
+
+def test_targets_at_witness(generated: tuple[list[Any], Any]) -> None:
+    """Targets are the witness placements, lowest point at z = 0."""
+    scenarios, _ = generated
+    for scenario in scenarios:
+        robot = load_robot(scenario.robot)
+        lowest = np.inf
+        upward = False
+        for target in scenario.targets:
+            placement = surface_placement(
+                robot, target.surface, scenario.witness
+            )
+            assert np.allclose(
+                placement.homogeneous, target.placement.homogeneous
+            )
+            lowest = min(lowest, float(target.world_points[:, 2].min()))
+            assert target.normal[2] >= suite.WALL_NZ
+            upward |= target.normal[2] > suite.UPWARD_NZ
+        assert upward
+        assert abs(lowest) < 1e-9
+        report = check_collisions(robot, scenario.witness)
+        reference = check_collisions(robot, robot.reference_posture())
+        allowed = np.minimum(suite.MESH_CLEARANCE, reference.distances)
+        assert np.all(report.distances >= allowed - 1e-9)
+        assert scenario.gm is None or scenario.gm in suite.GM_LADDER
+
+
+def test_generator_is_seeded() -> None:
+    """The same seed gives the same witnesses, another seed others."""
+    first = suite.generate_scenarios("g1", 2, 7, families=["feet"])
+    second = suite.generate_scenarios("g1", 2, 7, families=["feet"])
+    other = suite.generate_scenarios("g1", 2, 8, families=["feet"])
+    for a, b in zip(first, second):
+        assert np.array_equal(a.witness, b.witness)
+    assert not np.array_equal(first[0].witness, other[0].witness)
+
+
+def test_unknown_family() -> None:
+    """An unknown family raises ValueError naming the valid ones."""
+    with pytest.raises(ValueError, match="unknown family 'hop'.*feet"):
+        suite.generate_scenarios("g1", 1, 0, families=["hop"])
+
+
+def test_force_lp_infeasible_without_support() -> None:
+    """A single point hand cannot hold the robot: the LP says so."""
+    robot = load_robot("g1")
+    q = robot.reference_posture()
+    targets = suite._targets_at(robot, q, ["left_hand"], [0.5])
+    assert suite.witness_forces(robot, q, targets) is None
+
+
+def test_runner_static_verified(
+    generated: tuple[list[Any], Any], tmp_path: Path
+) -> None:
+    """The first feet scenario of g1 and romeo solves and verifies.
+
+    talos is left out: building and solving its NLP takes minutes
+    (about 50k capsule pairs), beyond this test's budget.
+    """
+    scenarios, _ = generated
+    subset = [
+        next(s for s in scenarios if s.robot == r and s.family == "feet")
+        for r in RUNNER_ROBOTS
+    ]
+    records = suite.run_suite(subset, modes=("static",), progress=False)
+    verified = [r for r in records if r["static"]["verified"]]
+    # Measured: MEASURED_STATIC of the 2 (seed 0).
+    assert len(verified) >= MEASURED_STATIC, json.dumps(records, indent=1)
+    for record in verified:
+        static = record["static"]
+        assert static["failed"] == []
+        assert static["worst_penetration"] <= 0.005
+        assert math.isfinite(static["solve_time_s"])
+    table = suite.summary_table(records, ("static",))
+    assert "| all | static | 2 |" in table
+    out = tmp_path / "suite.json"
+    suite.write_json_atomic(out, {"records": records})
+    assert json.loads(out.read_text())["records"] == records
+    assert list(tmp_path.iterdir()) == [out]
+
+
+#: Verified static postures of the runner subset, measured.
+MEASURED_STATIC = 2
