@@ -14,3 +14,13 @@ def test_region_tour_runs(tmp_path, monkeypatch, capsys):
     assert namespace["result"].mask.shape == (10**6,)
     assert namespace["P"].measure_inner > 0.44
     assert (tmp_path / "P.png").stat().st_size > 10_000
+
+
+def test_posture_tour_runs(capsys):
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), re.S)
+    block = next(b for b in blocks if "verify_posture" in b)
+    namespace: dict = {}
+    exec(block, namespace)  # noqa: S102 - our own documentation
+    report = namespace["verify_posture"](namespace["posture"])
+    assert report.ok, report.summary()
+    assert "environment penetration" in capsys.readouterr().out
