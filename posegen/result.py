@@ -11,6 +11,7 @@ import pinocchio as pin
 
 from robust_region.io import region_to_dict
 
+from .environment import obstacle_to_dict
 from .metrics import contact_points, joint_torques
 from .solve import PostureSolution
 
@@ -32,7 +33,8 @@ def posture_to_dict(
         A JSON-ready dictionary: ``q`` in Pinocchio order, forces in [N]
         in the world frame applied by the environment on the robot, the
         ``robust_region/region-v1`` object of the CoM constraint (``null``
-        in the direct formulation).
+        in the direct formulation), and the obstacles of the environment
+        (:func:`posegen.environment.obstacle_to_dict`).
     """
     problem = solution.problem
     robot = problem.robot
@@ -86,6 +88,8 @@ def posture_to_dict(
         "com": solution.com.tolist(),
         "mass": problem.mass,
         "contacts": contacts,
+        "environment": [obstacle_to_dict(o) for o in problem.environment],
+        "accepted_by": solution.accepted_by,
         "region": None if region is None else region_to_dict(region.region),
         "accelerations": (
             None

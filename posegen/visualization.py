@@ -1054,6 +1054,9 @@ class SceneViewer:
             force_scale=force_scale,
             cone_height=cone_height,
         )
+        environment = posture.get("environment")
+        if environment:
+            self.add_environment(environment, name=name)
         z_range = (0.0, float(com[2]) + 0.2)
         region = posture.get("region")
         if show_region and region is not None:
@@ -1070,6 +1073,66 @@ class SceneViewer:
             mtf.translation_matrix(np.asarray(offset, dtype=float))
         )
         self.postures.append(name)
+
+    def add_environment(
+        self,
+        obstacles: Sequence[Mapping[str, Any]],
+        *,
+        name: str = "posture",
+        color: int = 0x8B7D6B,
+        opacity: float = 0.7,
+    ) -> None:
+        """Draw the obstacles a posture avoids under ``<name>/environment``.
+
+        Half-spaces are drawn as a 2 m square slab 2 cm thick under their
+        plane, boxes as boxes, bars as cylinders with spherical caps.
+
+        Args:
+            obstacles: Obstacle objects of a posture-v1 document (see
+                :func:`posegen.environment.obstacle_from_dict`).
+            name: Posture the obstacles belong to.
+            color: ``0xRRGGBB``.
+            opacity: In [0, 1].
+
+        Raises:
+            InvalidInputError: On a malformed obstacle.
+        """
+        from .environment import Bar, Box, HalfSpace, obstacle_from_dict
+
+        self._check_open()
+        material = mg.MeshLambertMaterial(
+            color=color, opacity=opacity, transparent=opacity < 1.0
+        )
+        for item in obstacles:
+            obstacle = obstacle_from_dict(item)
+            node = self.visualizer[f"{name}/environment/{obstacle.name}"]
+            if isinstance(obstacle, HalfSpace):
+                rotation = frame_from_normal(obstacle.normal)
+                centre = obstacle.point - 0.01 * obstacle.normal
+                node.set_object(mg.Box([2.0, 2.0, 0.02]), material)
+            elif isinstance(obstacle, Box):
+                rotation, centre = obstacle.rotation, obstacle.center
+                node.set_object(mg.Box(obstacle.size.tolist()), material)
+            else:
+                assert isinstance(obstacle, Bar)
+                axis = obstacle.b - obstacle.a
+                # meshcat cylinders lie along their local y axis.
+                z = frame_from_normal(axis)
+                rotation = np.column_stack([z[:, 0], z[:, 2], -z[:, 1]])
+                centre = 0.5 * (obstacle.a + obstacle.b)
+                node.set_object(
+                    mg.Cylinder(obstacle.length, obstacle.radius), material
+                )
+                for end, point in (("a", obstacle.a), ("b", obstacle.b)):
+                    cap = self.visualizer[
+                        f"{name}/environment/{obstacle.name}_{end}"
+                    ]
+                    cap.set_object(mg.Sphere(obstacle.radius), material)
+                    cap.set_transform(mtf.translation_matrix(point))
+            transform = np.eye(4)
+            transform[:3, :3] = rotation
+            transform[:3, 3] = centre
+            node.set_transform(transform)
 
     def set_camera(
         self,

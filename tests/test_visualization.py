@@ -14,6 +14,7 @@ import urllib.request
 from pathlib import Path
 
 import numpy as np
+import umsgpack
 import pinocchio as pin
 import pytest
 
@@ -415,3 +416,54 @@ def test_no_meshcat_server_left_behind():
         if ppid == me and b"_serve" in cmdline:
             left.append(int(entry.name))
     assert all(_process_gone(p) for p in left), left
+
+
+def test_environment_is_drawn(talos):
+    """Floor, box and bar of a posture's environment are in the scene."""
+    document = _posture_document(talos)
+    document["environment"] = [
+        {
+            "type": "plane",
+            "name": "floor",
+            "point": [0, 0, 0],
+            "normal": [0, 0, 1],
+        },
+        {
+            "type": "box",
+            "name": "table",
+            "center": [0.6, 0, 0.4],
+            "rpy": [0, 0, 0.2],
+            "size": [0.5, 1.0, 0.8],
+        },
+        {
+            "type": "bar",
+            "name": "rail",
+            "a": [0.4, -0.5, 1.0],
+            "b": [0.4, 0.5, 1.0],
+            "radius": 0.02,
+        },
+    ]
+    with SceneViewer(talos) as viewer:
+        viewer.add_posture(document, name="robust")
+        tree = viewer.visualizer.window.tree
+        node = tree["meshcat"]["robust"]["environment"]
+        for name in ("floor", "table", "rail", "rail_a", "rail_b"):
+            assert name in node
+            assert node[name].object is not None
+        # The table is placed where it is: centre and yaw.
+        transform = umsgpack.unpackb(node["table"].transform)["matrix"]
+        matrix = np.asarray(transform, dtype=float).reshape(4, 4).T
+        assert matrix[:3, 3] == pytest.approx([0.6, 0, 0.4])
+        assert np.arctan2(matrix[1, 0], matrix[0, 0]) == pytest.approx(0.2)
+    with SceneViewer(talos) as viewer:
+        with pytest.raises(InvalidInputError, match="size"):
+            viewer.add_environment(
+                [
+                    {
+                        "type": "box",
+                        "name": "b",
+                        "center": [0, 0, 0],
+                        "size": [0, 1, 1],
+                    }
+                ]
+            )
