@@ -30,6 +30,7 @@ from .exceptions import (
     UnsupportedGeometryError,
 )
 from .loader import RobotModel, load_robot
+from .polytopes import Polytope, fit_polytopes
 from .primitives import Capsule, capsule_pairs, fit_capsules
 from .surfaces import (
     ContactSurface,
@@ -44,6 +45,7 @@ __all__ = [
     "ContactSurface",
     "InvalidSurfaceError",
     "PairDistance",
+    "Polytope",
     "PostureAdjustmentError",
     "RobotDataNotFoundError",
     "RobotModel",
@@ -59,6 +61,7 @@ __all__ = [
     "check_collisions",
     "custom_surface",
     "fit_capsules",
+    "fit_polytopes",
     "list_robots",
     "load_robot",
     "planar_surface",
