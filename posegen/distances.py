@@ -18,6 +18,8 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from robust_region.contacts import frame_from_normal
+
 from .environment import HalfSpace, Obstacle
 
 
@@ -115,12 +117,7 @@ def _coal_capsule(a: np.ndarray, b: np.ndarray, radius: float):
     axis = b - a
     length = float(np.linalg.norm(axis))
     z = axis / length if length > 1e-12 else np.array([0.0, 0.0, 1.0])
-    helper = (
-        np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
-    )
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    rotation = np.column_stack([x, np.cross(z, x), z])
+    rotation = frame_from_normal(z)
     return (
         coal.Capsule(float(radius), length),
         coal.Transform3s(rotation, 0.5 * (a + b)),

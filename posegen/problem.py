@@ -85,21 +85,16 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from robots import ContactSurface, RobotModel, capsule_pairs, fit_capsules
+from robots import ContactSurface, RobotModel
 from robust_region.accelerations import AccelerationSet
 from robust_region.contacts import Contact
 from robust_region.stance import ComBall, Stance
 
-from .collision import (
-    capsule_distance_sx,
-    capsule_halfspace_clearances_sx,
-    separating_plane_rows_sx,
-)
-from .distances import (
-    capsule_obstacle_distance,
-    capsule_pair_distances,
-    capsule_world_segments,
-    environment_distances,
+from .bodies import (
+    COLLISION_GEOMETRIES,
+    BodySet,
+    CollisionGeometry,
+    body_set,
 )
 from .environment import (
     Bar,
@@ -145,6 +140,25 @@ DEFAULT_COLLISION_ACTIVATION: float = 0.04
 #: Default activation distance of capsule-obstacle pairs [m] (see
 #: :data:`DEFAULT_COLLISION_ACTIVATION`).
 DEFAULT_ENVIRONMENT_ACTIVATION: float = 0.1
+
+#: Smallest distance [m] a separating plane certifies (see
+#: :func:`pair_rows`).
+PLANE_MIN_MARGIN: float = 1e-3
+
+#: Links below a contact link within this distance [m] of the contact
+#: (all of their hull at the reference posture), e.g. a gripper's
+#: fingers beyond its palm, share the contact link's exemption from the
+#: obstacles supporting the contact; farther ones (a foot below a knee
+#: contact) do not.
+CONTACT_NEIGHBOURHOOD: float = 0.15
+
+#: Default collision bodies of the NLP (see :mod:`posegen.bodies`).
+#: Chosen by measurement on the witness suite (30 scenarios, seed 1, 2
+#: cores): polytopes solved and verified 30/30 static and 24/24 robust
+#: postures (median IPOPT time 0.32 s / 0.43 s); capsules 22/30 and 18/24
+#: (0.12 s / 0.31 s), failing where their 20-60 mm excess over flat link
+#: faces (talos shin, thigh, pelvis) made witness postures infeasible.
+DEFAULT_COLLISION_GEOMETRY: CollisionGeometry = "polytopes"
 
 #: How much closer than at the reference posture a pair of capsules that
 #: already overlap there may get [m].
@@ -372,9 +386,12 @@ class PostureProblem:
         environment_candidates: All ``(capsule, obstacle)`` pairs that
             must stay apart (a contact link is exempt from the obstacles
             that support its contact).
-        separating: The box and bar pairs of :attr:`environment_pairs`,
-            in the order of their separating-plane variables
-            :math:`(w, \\beta)` at the end of ``x``.
+        separating: The pairs with a separating plane :math:`(w, \\beta)`,
+            in the order of their variables at the end of ``x``:
+            ``("environment", body, obstacle)`` (box and bar obstacles)
+            and ``("collision", body, body)`` (polytope bodies).
+        collision_geometry: ``"capsules"`` or ``"polytopes"`` (see
+            :mod:`posegen.bodies`).
         friction_cone: ``"pyramid"`` or ``"circular"``.
         cone_sides: Number of sides of the pyramid.
     """
@@ -410,7 +427,8 @@ class PostureProblem:
     environment_margin: float
     environment_pairs: tuple[tuple[int, int], ...]
     environment_candidates: tuple[tuple[int, int], ...]
-    separating: tuple[tuple[int, int], ...]
+    separating: tuple[tuple[str, int, int], ...]
+    collision_geometry: str
     friction_cone: str
     cone_sides: int
     _functions: dict[str, Any] = field(
@@ -426,6 +444,11 @@ class PostureProblem:
     def nx(self) -> int:
         """Number of decision variables."""
         return int(self.x.numel())
+
+    @property
+    def bodies(self) -> BodySet:
+        """The collision bodies (capsules or polytopes)."""
+        return body_set(self.robot, self.collision_geometry)
 
     @property
     def n_base_variables(self) -> int:
@@ -487,24 +510,9 @@ class PostureProblem:
 
     def _initial_planes(self, q: np.ndarray) -> np.ndarray:
         """Separating planes ``(w, beta)`` of :attr:`separating` at ``q``."""
-        if not self.separating:
-            return np.zeros(0)
-        capsules = fit_capsules(self.robot)
-        A, B, radii = capsule_world_segments(self.robot.model, capsules, q)
-        obstacles = self.environment.obstacles
-        planes = []
-        for k, o in self.separating:
-            _, on_capsule, on_obstacle = capsule_obstacle_distance(
-                A[k], B[k], float(radii[k]), obstacles[o]
-            )
-            w = on_capsule - on_obstacle
-            norm = float(np.linalg.norm(w))
-            if norm < 1e-9:  # touching or penetrating: any outward guess
-                w = 0.5 * (A[k] + B[k]) - _obstacle_centre(obstacles[o])
-                norm = float(np.linalg.norm(w))
-            w = w / max(norm, 1e-12)
-            planes.append(np.append(w, float(w @ on_obstacle)))
-        return np.concatenate(planes)
+        return initial_planes(
+            self.bodies, self.environment, self.separating, q
+        )
 
     def unpack(
         self, x: npt.ArrayLike
@@ -545,30 +553,24 @@ class PostureProblem:
         return np.asarray(self._function("com")(q_)).reshape(3)
 
     def candidate_distances(self, q: npt.ArrayLike) -> np.ndarray:
-        """Capsule distances [m] of :attr:`collision_candidates` at ``q``.
+        """Body distances [m] of :attr:`collision_candidates` at ``q``.
 
-        Numeric (:mod:`posegen.distances`), independent of the NLP's
+        Numeric (:mod:`posegen.bodies`), independent of the NLP's
         expressions.
         """
-        capsules = fit_capsules(self.robot)
-        A, B, radii = capsule_world_segments(self.robot.model, capsules, q)
-        return capsule_pair_distances(
-            A, B, radii, list(self.collision_candidates)
-        )
+        bodies = self.bodies
+        world = bodies.world(np.asarray(q, dtype=float))
+        return bodies.self_distances(world, self.collision_candidates)
 
     def environment_distances(self, q: npt.ArrayLike) -> np.ndarray:
-        """Capsule-obstacle distances [m] of :attr:`environment_candidates`.
+        """Body-obstacle distances [m] of :attr:`environment_candidates`.
 
-        Numeric (:mod:`posegen.distances`), exact for the capsules.
+        Numeric (:mod:`posegen.bodies`), exact for the bodies.
         """
-        capsules = fit_capsules(self.robot)
-        A, B, radii = capsule_world_segments(self.robot.model, capsules, q)
-        return environment_distances(
-            A,
-            B,
-            radii,
-            self.environment.obstacles,
-            list(self.environment_candidates),
+        bodies = self.bodies
+        world = bodies.world(np.asarray(q, dtype=float))
+        return bodies.obstacle_distances(
+            world, self.environment.obstacles, self.environment_candidates
         )
 
     def with_collision_pairs(
@@ -608,25 +610,12 @@ class PostureProblem:
         if not new_self and not new_env:
             return self
         kin = symbolic_kinematics(self.robot.model)
-        capsules = fit_capsules(self.robot)
         block = _RowBlock()
-        if new_self:
-            block.add(
-                "collision",
-                ca.vertcat(
-                    *[
-                        capsule_distance_sx(kin, capsules[a], capsules[b])
-                        for a, b in new_self
-                    ]
-                ),
-                self.collision_margin,
-                np.inf,
-                [_pair_label(capsules, a, b) for a, b in new_self],
-            )
-        variables, separating = _environment_rows(
+        variables, separating = pair_rows(
             block,
             kin,
-            capsules,
+            self.bodies,
+            [(a, b, self.collision_margin) for a, b in new_self],
             self.environment,
             new_env,
             self.environment_margin,
@@ -803,76 +792,104 @@ class _RowBlock:
         )
 
 
-def _capsule_label(capsules: Sequence[Any], k: int) -> str:
-    """``name#part`` of a capsule."""
-    part = getattr(capsules[k], "part", 0)
-    return f"{capsules[k].name}#{part}"
-
-
-def _pair_label(capsules: Sequence[Any], a: int, b: int) -> str:
-    return f"{_capsule_label(capsules, a)} / {_capsule_label(capsules, b)}"
-
-
-def _environment_rows(
+def pair_rows(
     block: _RowBlock,
     kin: SymbolicKinematics,
-    capsules: Sequence[Any],
+    bodies: BodySet,
+    self_pairs: Sequence[tuple[int, int, float]],
     environment: Environment,
-    pairs: Sequence[tuple[int, int]],
-    margin: float,
-) -> tuple[list[ca.SX], list[tuple[int, int]]]:
-    """Add the ``environment`` rows of capsule-obstacle pairs.
+    environment_pairs: Sequence[tuple[int, int]],
+    environment_margin: float,
+) -> tuple[list[ca.SX], list[tuple[str, int, int]]]:
+    """Add the ``collision`` and ``environment`` rows of body pairs.
 
-    Half-spaces: the two end-sphere clearances (exact). Boxes and bars: a
-    separating plane per pair (:func:`separating_plane_rows_sx`), whose
-    variables are returned.
+    Args:
+        block: Rows to append to.
+        kin: Symbolic kinematics.
+        bodies: The collision bodies.
+        self_pairs: ``(a, b, minimum distance [m])`` body pairs.
+        environment: The obstacles.
+        environment_pairs: ``(body, obstacle)`` pairs.
+        environment_margin: Minimum body-obstacle distance [m].
 
     Returns:
-        The new variables ``(w, beta)`` (one (4, 1) SX per box/bar pair)
-        and their pairs.
+        The new separating-plane variables (one (4, 1) SX each) and their
+        ``(group, a, b)`` pairs.
     """
     variables: list[ca.SX] = []
-    separating: list[tuple[int, int]] = []
-    for k, o in pairs:
+    separating: list[tuple[str, int, int]] = []
+
+    def plane(group: str, a: int, b: int) -> ca.SX:
+        variable = ca.SX.sym(f"plane_{group[0]}{a}_{b}", 4)
+        variables.append(variable)
+        separating.append((group, a, b))
+        return variable
+
+    # A separating plane needs a positive margin: with 0, w = 0 would
+    # satisfy its rows whatever the bodies do.
+    plane_margin = max(environment_margin, PLANE_MIN_MARGIN)
+    for a, b, margin in self_pairs:
+        needs_plane = bodies.self_needs_plane()
+        rows = bodies.self_rows(
+            kin,
+            a,
+            b,
+            max(margin, PLANE_MIN_MARGIN) if needs_plane else margin,
+            plane("collision", a, b) if needs_plane else None,
+        )
+        block.add("collision", rows.expr, rows.lower, np.inf, rows.labels)
+    for k, o in environment_pairs:
         obstacle = environment.obstacles[o]
-        where = f"{_capsule_label(capsules, k)} / {obstacle.name}"
-        if isinstance(obstacle, HalfSpace):
-            block.add(
-                "environment",
-                capsule_halfspace_clearances_sx(
-                    kin, capsules[k], obstacle.normal, obstacle.offset
-                ),
-                margin,
-                np.inf,
-                [f"{where} end a", f"{where} end b"],
-            )
-            continue
-        plane = ca.SX.sym(f"plane_{k}_{o}", 4)
-        if isinstance(obstacle, Box):
-            points, radius = obstacle.vertices, 0.0
-        else:
-            points, radius = (
-                np.array([obstacle.a, obstacle.b]),
-                obstacle.radius,
-            )
-        rows = separating_plane_rows_sx(
-            kin, capsules[k], points, radius, plane[:3], plane[3]
+        needs_plane = not isinstance(obstacle, HalfSpace)
+        rows = bodies.obstacle_rows(
+            kin,
+            k,
+            obstacle,
+            plane_margin if needs_plane else environment_margin,
+            plane("environment", k, o) if needs_plane else None,
         )
-        size = int(rows.numel())
-        lower = np.zeros(size)
-        lower[:2] = margin
-        block.add(
-            "environment",
-            rows,
-            lower,
-            np.inf,
-            [f"{where} end a", f"{where} end b"]
-            + [f"{where} obstacle side {i}" for i in range(size - 3)]
-            + [f"{where} plane norm"],
-        )
-        variables.append(plane)
-        separating.append((k, o))
+        block.add("environment", rows.expr, rows.lower, np.inf, rows.labels)
     return variables, separating
+
+
+def initial_planes(
+    bodies: BodySet,
+    environment: Environment,
+    separating: Sequence[tuple[str, int, int]],
+    q: np.ndarray,
+) -> np.ndarray:
+    """Separating planes ``(w, beta)`` at ``q``, stacked (4 n,).
+
+    Each plane is normal to the segment between the two closest points
+    and passes through the second body's (or the obstacle's) closest
+    point; for overlapping bodies, the normal points from the second
+    body's centre to the first's.
+    """
+    if not separating:
+        return np.zeros(0)
+    world = bodies.world(q)
+    planes = []
+    for group, a, b in separating:
+        if group == "environment":
+            obstacle = environment.obstacles[b]
+            p1, p2 = bodies.obstacle_closest(world, a, obstacle)
+            centre2 = _obstacle_centre(obstacle)
+        else:
+            p1, p2 = bodies.self_closest(world, a, b)
+            centre2 = p2
+        w = p1 - p2
+        norm = float(np.linalg.norm(w))
+        if norm < 1e-6:  # touching or overlapping: any outward guess
+            w = p1 - centre2
+            norm = float(np.linalg.norm(w))
+        w = w / max(norm, 1e-12)
+        beta = (
+            float(w @ p2)
+            if group == "environment"
+            else float(w @ (0.5 * (p1 + p2)))
+        )
+        planes.append(np.append(w, beta))
+    return np.concatenate(planes)
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:
@@ -954,6 +971,33 @@ def shifted_reference(
     return q
 
 
+def targets_environment(
+    targets: Sequence[ContactTarget],
+    gravity: npt.ArrayLike = STANDARD_GRAVITY,
+    *,
+    ground: bool = True,
+) -> Environment:
+    """The default environment of contact targets.
+
+    See :func:`posegen.environment.default_environment`: a floor under the
+    lowest contact point (if ``ground``) and a support patch under each
+    contact; a point contact has no surface orientation, so it gets no
+    patch (its obstacle is unknown), but it bounds the floor.
+
+    Args:
+        targets: Contact targets.
+        gravity: Gravity (3,) [m/s^2]; the floor is normal to it.
+        ground: Include the floor.
+    """
+    g = np.asarray(gravity, dtype=float).reshape(3)
+    return default_environment(
+        [(t.surface.name, t.placement, t.surface.points) for t in targets],
+        floor=ground,
+        vertical=-g / np.linalg.norm(g),
+        patches=[t.kind != "point" for t in targets],
+    )
+
+
 def _descendant_joints(model: pin.Model, root: int) -> set[int]:
     """Joint ``root`` and every joint below it."""
     joints = set()
@@ -966,14 +1010,57 @@ def _descendant_joints(model: pin.Model, root: int) -> set[int]:
     return joints
 
 
+def _contact_neighbourhood(
+    robot: RobotModel, target: ContactTarget, root: int
+) -> set[int]:
+    """The contact link's joint and the nearby joints below it.
+
+    A joint below ``root`` is included when every hull vertex of its
+    collision geometry, at the reference posture, lies within
+    :data:`CONTACT_NEIGHBOURHOOD` of the contact surface's origin.
+    """
+    from robots import surface_placement
+    from robots.collision import hull_vertices
+
+    model = robot.model
+    q = robot.reference_posture()
+    origin = surface_placement(robot, target.surface, q).translation
+    data = model.createData()
+    geometry_data = pin.GeometryData(robot.collision_model)
+    pin.updateGeometryPlacements(
+        model, data, robot.collision_model, geometry_data, q
+    )
+    joints = {root}
+    for joint in _descendant_joints(model, root) - {root}:
+        near = True
+        for k, geometry in enumerate(robot.collision_model.geometryObjects):
+            if geometry.parentJoint != joint:
+                continue
+            try:
+                local = hull_vertices(geometry)
+            except Exception:  # curved primitive: use its placement
+                local = np.zeros((1, 3))
+            placement = geometry_data.oMg[k]
+            world = local @ placement.rotation.T + placement.translation
+            if np.linalg.norm(world - origin, axis=1).max() > (
+                CONTACT_NEIGHBOURHOOD
+            ):
+                near = False
+                break
+        if near:
+            joints.add(joint)
+    return joints
+
+
 def environment_candidates(
     robot: RobotModel,
     targets: Sequence[ContactTarget],
     environment: Environment,
+    bodies: BodySet | None = None,
 ) -> list[tuple[int, int]]:
-    """``(capsule, obstacle)`` pairs that must stay apart.
+    """``(body, obstacle)`` pairs that must stay apart.
 
-    Every capsule avoids every obstacle, except that the capsules of a
+    Every body avoids every obstacle, except that the bodies of a
     contact link (the surface frame's parent joint and the joints below
     it, e.g. the gripper fingers beyond a palm) may touch the obstacles
     that support that contact (:func:`posegen.environment.
@@ -984,11 +1071,12 @@ def environment_candidates(
         robot: The robot.
         targets: Contact targets.
         environment: The obstacles.
+        bodies: The collision bodies (default: capsules).
 
     Returns:
-        Index pairs into ``fit_capsules(robot)`` and
-        ``environment.obstacles``.
+        Index pairs into ``bodies`` and ``environment.obstacles``.
     """
+    bodies = body_set(robot, "capsules") if bodies is None else bodies
     model = robot.model
     exempt: set[tuple[int, int]] = set()
     for target in targets:
@@ -996,18 +1084,18 @@ def environment_candidates(
             environment, target.world_points, target.normal
         )
         root = model.frames[model.getFrameId(target.surface.frame)].parentJoint
-        for joint in _descendant_joints(model, root):
+        for joint in _contact_neighbourhood(robot, target, root):
             exempt.update((joint, o) for o in supports)
     return [
         (k, o)
-        for k, capsule in enumerate(fit_capsules(robot))
+        for k in range(len(bodies))
         for o in range(len(environment))
-        if (capsule.parent_joint, o) not in exempt
+        if (bodies.parent_joint(k), o) not in exempt
     ]
 
 
 def _collision_pairs(
-    robot: RobotModel,
+    bodies: BodySet,
     q_reference: np.ndarray,
     margin: float,
     pairs: Sequence[tuple[int, int]] | None,
@@ -1015,57 +1103,65 @@ def _collision_pairs(
 ) -> tuple[
     list[tuple[int, int]],
     list[tuple[int, int]],
-    list[tuple[int, int]],
-    np.ndarray,
+    list[tuple[int, int, float]],
 ]:
-    """Capsule pairs to constrain, measured numerically at the reference.
+    """Body pairs to constrain, measured numerically at the reference.
 
     Pairs on the same joint (constant distance) are skipped. Pairs closer
-    than ``margin`` at the reference posture (conservative capsules
-    overlap there although the real geometry does not) are *relaxed*:
-    constrained not to get closer than at the reference.
+    than ``margin`` at the reference posture (conservative bodies overlap
+    there although the real geometry does not: the robot's collision
+    pairs exclude hulls that touch at the reference) are *relaxed*:
+    capsules may not get closer than there (less
+    :data:`RELAXED_SLACK`); polytopes, which need a separating plane,
+    keep the distance they have if it is positive and are otherwise left
+    to the mesh check of the result.
 
     Args:
-        robot: The robot.
+        bodies: The collision bodies.
         q_reference: Reference configuration (nq,).
         margin: Minimum distance [m].
-        pairs: Candidate pairs; default all of ``capsule_pairs(robot)``.
+        pairs: Candidate pairs; default all of ``bodies.self_pairs()``.
         activation: Only pairs closer than this at the reference [m] are
             constrained (None: all kept pairs).
 
     Returns:
-        Kept pairs (candidates), relaxed pairs, constrained pairs and
-        their lower bounds [m] (``margin``, or the reference distance
-        minus :data:`RELAXED_SLACK` for relaxed pairs).
+        Kept pairs (candidates), relaxed pairs, and the constrained pairs
+        with their minimum distances [m].
     """
-    capsules = fit_capsules(robot)
-    listed = capsule_pairs(robot) if pairs is None else pairs
+    listed = bodies.self_pairs() if pairs is None else pairs
     candidates = [
         (a, b)
         for a, b in listed
-        if capsules[a].parent_joint != capsules[b].parent_joint
+        if bodies.parent_joint(a) != bodies.parent_joint(b)
     ]
-    A, B, radii = capsule_world_segments(robot.model, capsules, q_reference)
-    values = capsule_pair_distances(A, B, radii, candidates)
+    values = bodies.self_distances(bodies.world(q_reference), candidates)
     limit = np.inf if activation is None else max(activation, margin)
     kept = [p for p, d in zip(candidates, values) if d >= margin]
     relaxed = [i for i, d in enumerate(values) if d < margin]
-    active = [i for i, d in enumerate(values) if margin <= d < limit]
-    constrained = [candidates[i] for i in active + relaxed]
-    bounds = np.concatenate(
-        [np.full(len(active), margin), values[relaxed] - RELAXED_SLACK]
-    )
+    constrained = [
+        (*candidates[i], margin)
+        for i, d in enumerate(values)
+        if margin <= d < limit
+    ]
+    for i in relaxed:
+        bound = float(values[i]) - RELAXED_SLACK
+        if bodies.self_needs_plane():
+            if values[i] <= 1e-4:
+                continue
+            bound = 0.5 * float(values[i])
+        constrained.append((*candidates[i], bound))
     logger.info(
-        "collision pairs: %d kept (%d constrained at first), %d relaxed "
-        "(capsules closer than %.3f m at the reference posture: kept no "
-        "closer than there), %d on a single joint skipped",
+        "collision pairs (%s): %d kept (%d constrained at first), %d "
+        "relaxed (closer than %.3f m at the reference posture), %d on a "
+        "single joint skipped",
+        bodies.kind,
         len(kept),
-        len(active),
+        len(constrained),
         len(relaxed),
         margin,
         len(listed) - len(candidates),
     )
-    return kept, [candidates[i] for i in relaxed], constrained, bounds
+    return kept, [candidates[i] for i in relaxed], constrained
 
 
 def _joint_row_names(model: pin.Model) -> list[str]:
@@ -1140,6 +1236,7 @@ def build_posture_problem(
     ground: bool = True,
     environment_margin: float = 0.0,
     environment_activation: float | None = DEFAULT_ENVIRONMENT_ACTIVATION,
+    collision_geometry: CollisionGeometry = DEFAULT_COLLISION_GEOMETRY,
     weights: CostWeights | None = None,
     friction_cone: FrictionCone = "pyramid",
     cone_sides: int = DEFAULT_CONE_SIDES,
@@ -1181,7 +1278,10 @@ def build_posture_problem(
         ground: With the default environment, include its floor.
         environment_margin: Minimum capsule-obstacle distance [m].
         environment_activation: Like ``collision_activation``, for
-            capsule-obstacle pairs [m].
+            body-obstacle pairs [m].
+        collision_geometry: The conservative bodies standing for the
+            links' meshes: ``"polytopes"`` or ``"capsules"`` (see
+            :mod:`posegen.bodies`).
         weights: Cost weights.
         friction_cone: ``"pyramid"`` or ``"circular"``.
         cone_sides: Number of pyramid sides (>= 4).
@@ -1242,14 +1342,7 @@ def build_posture_problem(
             )
     q_ref = shifted_reference(robot, targets, q_reference)
     if environment is None:
-        # A point contact has no surface orientation: it gets no patch
-        # (its obstacle is unknown), but it bounds the floor.
-        environment = default_environment(
-            [(t.surface.name, t.placement, t.surface.points) for t in targets],
-            floor=ground,
-            vertical=-g / g_norm,
-            patches=[t.kind != "point" for t in targets],
-        )
+        environment = targets_environment(targets, g, ground=ground)
 
     friction_scale = (
         math.cos(math.pi / cone_sides) if friction_cone == "pyramid" else 1.0
@@ -1363,36 +1456,29 @@ def build_posture_problem(
         "friction", ca.vertcat(*friction_rows), 0.0, np.inf, friction_labels
     )
 
-    capsules = fit_capsules(robot)
+    if collision_geometry not in COLLISION_GEOMETRIES:
+        raise InvalidInputError(
+            "collision_geometry",
+            collision_geometry,
+            f"expected one of {', '.join(COLLISION_GEOMETRIES)}",
+        )
+    bodies = body_set(robot, collision_geometry)
     kept: list[tuple[int, int]] = []
     dropped: list[tuple[int, int]] = []
-    constrained: list[tuple[int, int]] = []
+    constrained: list[tuple[int, int, float]] = []
     if collisions:
-        kept, dropped, constrained, bounds = _collision_pairs(
-            robot,
+        kept, dropped, constrained = _collision_pairs(
+            bodies,
             q_ref,
             collision_margin,
             collision_pairs,
             collision_activation,
         )
-        if constrained:
-            block.add(
-                "collision",
-                ca.vertcat(
-                    *[
-                        capsule_distance_sx(kin, capsules[a], capsules[b])
-                        for a, b in constrained
-                    ]
-                ),
-                bounds,
-                np.inf,
-                [_pair_label(capsules, a, b) for a, b in constrained],
-            )
-
-    env_candidates = environment_candidates(robot, targets, environment)
-    A, B, radii = capsule_world_segments(model, capsules, q_ref)
-    env_values = environment_distances(
-        A, B, radii, environment.obstacles, env_candidates
+    env_candidates = environment_candidates(
+        robot, targets, environment, bodies
+    )
+    env_values = bodies.obstacle_distances(
+        bodies.world(q_ref), environment.obstacles, env_candidates
     )
     env_limit = (
         np.inf
@@ -1402,12 +1488,18 @@ def build_posture_problem(
     env_active = [
         p for p, d in zip(env_candidates, env_values) if d < env_limit
     ]
-    plane_variables, separating = _environment_rows(
-        block, kin, capsules, environment, env_active, environment_margin
+    plane_variables, separating = pair_rows(
+        block,
+        kin,
+        bodies,
+        constrained,
+        environment,
+        env_active,
+        environment_margin,
     )
     logger.info(
-        "environment: %d obstacles, %d capsule-obstacle pairs (%d "
-        "constrained at first, %d with a separating plane)",
+        "environment: %d obstacles, %d body-obstacle pairs (%d "
+        "constrained at first); %d separating planes",
         len(environment),
         len(env_candidates),
         len(env_active),
@@ -1503,7 +1595,7 @@ def build_posture_problem(
         point_frames=tuple(point_frames),
         n_points=n_points,
         n_force_sets=n_sets,
-        collision_pairs=tuple(constrained),
+        collision_pairs=tuple((a, b) for a, b, _ in constrained),
         collision_candidates=tuple(kept),
         dropped_pairs=tuple(dropped),
         collision_margin=float(collision_margin),
@@ -1512,6 +1604,7 @@ def build_posture_problem(
         environment_pairs=tuple(env_active),
         environment_candidates=tuple(env_candidates),
         separating=tuple(separating),
+        collision_geometry=collision_geometry,
         friction_cone=friction_cone,
         cone_sides=int(cone_sides),
     )

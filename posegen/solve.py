@@ -29,8 +29,6 @@ import casadi as ca
 import numpy as np
 import numpy.typing as npt
 
-from robots import fit_capsules
-
 from .exceptions import PostureSolveError
 from .problem import PostureProblem
 
@@ -321,9 +319,7 @@ def _close_pairs(
         [m], where)`` of the worst pair closer than its margin (None if
         none).
     """
-    from .problem import _capsule_label, _pair_label
-
-    capsules = fit_capsules(problem.robot)
+    bodies = problem.bodies
     worst: tuple[str, float, str] | None = None
     distances = problem.candidate_distances(q)
     margin = problem.collision_margin
@@ -338,7 +334,7 @@ def _close_pairs(
         worst = (
             "collision",
             float(margin - distances[k]),
-            _pair_label(capsules, a, b),
+            bodies.pair_label(a, b),
         )
     env = problem.environment_distances(q)
     env_margin = problem.environment_margin
@@ -354,7 +350,7 @@ def _close_pairs(
             worst = (
                 "environment",
                 float(env_margin - env[k]),
-                f"{_capsule_label(capsules, capsule)} / "
+                f"{bodies.label(capsule)} / "
                 f"{problem.environment.obstacles[obstacle].name}",
             )
     return close_self, close_env, worst

@@ -1,0 +1,454 @@
+r"""The robot's collision bodies in the NLP: capsules or outer polytopes.
+
+Two conservative stand-ins for each link's collision mesh can be
+constrained:
+
+``"capsules"`` (:func:`robots.fit_capsules`)
+    Several capsules per collision object whose union contains its convex
+    hull. Capsule-capsule distances are closed-form
+    (:func:`posegen.collision.capsule_distance_sx`); a capsule against a
+    half-space gives two end-sphere rows. Capsules bulge past flat faces:
+    talos's shin capsules exceed the shin hull by about 40 mm.
+``"polytopes"`` (:func:`robots.polytopes.fit_polytopes`)
+    One convex polytope per collision object, the intersection of support
+    half-spaces of its hull (so it contains the hull), refined until it
+    exceeds the hull by at most about 10 mm, with a few dozen vertices
+    :math:`v_i`. Two convex bodies are at least :math:`\delta` apart iff a
+    plane :math:`(w, \beta)`, :math:`\|w\| \le 1`, separates them with
+    margins, which is smooth (bilinear) in :math:`(q, w, \beta)`:
+
+    .. math::
+
+        w^T v_i(q) - \beta \ge \delta_1 \;\forall i \in A, \qquad
+        \beta - w^T u_k(q) \ge \delta_2 \;\forall k \in B, \qquad
+        1 - \|w\|^2 \ge 0
+
+    with :math:`\delta_1 + \delta_2 = \delta`. Against a half-space
+    :math:`n^T x \le h` each vertex gives :math:`n^T v_i(q) - h \ge
+    \delta`, exactly.
+
+A :class:`BodySet` hides the difference from :mod:`posegen.problem`: the
+symbolic rows of a self pair or of a body-obstacle pair, whether the pair
+needs a separating plane, the numeric distances (for the active sets) and
+the closest points (to initialise the planes).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import casadi as ca
+import coal
+import numpy as np
+import pinocchio as pin
+
+from robots import RobotModel, capsule_pairs, fit_capsules
+
+from .collision import (
+    capsule_distance_sx,
+    capsule_halfspace_clearances_sx,
+    separating_plane_rows_sx,
+)
+from .distances import (
+    capsule_obstacle_distance,
+    capsule_pair_distances,
+    capsule_world_segments,
+    environment_distances,
+)
+from .environment import Bar, Box, HalfSpace, Obstacle
+from .exceptions import InvalidInputError
+from .kinematics import SymbolicKinematics
+
+CollisionGeometry = Literal["capsules", "polytopes"]
+
+#: Valid values of ``collision_geometry``.
+COLLISION_GEOMETRIES: tuple[str, ...] = ("capsules", "polytopes")
+
+
+@dataclass(frozen=True)
+class Rows:
+    """Constraint rows ``lower <= expr`` of one pair, with labels.
+
+    Attributes:
+        expr: Column of expressions (SX).
+        lower: Lower bounds (same size) [m or -].
+        labels: One label per row.
+    """
+
+    expr: ca.SX
+    lower: np.ndarray
+    labels: tuple[str, ...]
+
+
+def _obstacle_generators(obstacle: Obstacle) -> tuple[np.ndarray, float]:
+    """Points and radius whose Minkowski sum is a box or bar obstacle."""
+    if isinstance(obstacle, Box):
+        return obstacle.vertices, 0.0
+    if isinstance(obstacle, Bar):
+        return np.array([obstacle.a, obstacle.b]), obstacle.radius
+    raise InvalidInputError("obstacle", obstacle, "expected a box or a bar")
+
+
+def _coal_transform(placement: pin.SE3) -> coal.Transform3s:
+    return coal.Transform3s(placement.rotation, placement.translation)
+
+
+def _signed_distance(
+    shape1: Any,
+    transform1: coal.Transform3s,
+    shape2: Any,
+    transform2: coal.Transform3s,
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """The coal signed distance and nearest points (world) [m]."""
+    request = coal.DistanceRequest()
+    request.enable_signed_distance = True
+    result = coal.DistanceResult()
+    distance = coal.distance(
+        shape1, transform1, shape2, transform2, request, result
+    )
+    return (
+        float(distance),
+        np.array(result.getNearestPoint1(), dtype=float),
+        np.array(result.getNearestPoint2(), dtype=float),
+    )
+
+
+class BodySet:
+    """Collision bodies of a robot, as the NLP sees them.
+
+    Attributes:
+        kind: ``"capsules"`` or ``"polytopes"``.
+        robot: The robot.
+        bodies: The capsules or polytopes (each with ``name``,
+            ``parent_joint``).
+    """
+
+    kind: str
+
+    def __init__(self, robot: RobotModel, bodies: Sequence[Any]) -> None:
+        self.robot = robot
+        self.bodies = tuple(bodies)
+
+    def __len__(self) -> int:
+        return len(self.bodies)
+
+    def parent_joint(self, k: int) -> int:
+        """Joint carrying body ``k``."""
+        return int(self.bodies[k].parent_joint)
+
+    def label(self, k: int) -> str:
+        """Name of body ``k``."""
+        part = getattr(self.bodies[k], "part", None)
+        name = self.bodies[k].name
+        return name if part is None else f"{name}#{part}"
+
+    def pair_label(self, a: int, b: int) -> str:
+        """Name of a pair of bodies."""
+        return f"{self.label(a)} / {self.label(b)}"
+
+    def self_pairs(self) -> tuple[tuple[int, int], ...]:
+        """Body index pairs of the robot's collision pairs."""
+        raise NotImplementedError
+
+    def self_needs_plane(self) -> bool:
+        """Whether a self pair's rows use a separating plane."""
+        raise NotImplementedError
+
+    def self_rows(
+        self,
+        kin: SymbolicKinematics,
+        a: int,
+        b: int,
+        margin: float,
+        plane: ca.SX | None,
+    ) -> Rows:
+        """Rows keeping bodies ``a`` and ``b`` ``margin`` apart [m]."""
+        raise NotImplementedError
+
+    def obstacle_rows(
+        self,
+        kin: SymbolicKinematics,
+        k: int,
+        obstacle: Obstacle,
+        margin: float,
+        plane: ca.SX | None,
+    ) -> Rows:
+        """Rows keeping body ``k`` ``margin`` away from ``obstacle``."""
+        raise NotImplementedError
+
+    def world(self, q: np.ndarray) -> Any:
+        """Numeric world placement of every body at ``q``."""
+        raise NotImplementedError
+
+    def self_distances(
+        self, world: Any, pairs: Sequence[tuple[int, int]]
+    ) -> np.ndarray:
+        """Signed distances [m] of body pairs (negative: overlap)."""
+        raise NotImplementedError
+
+    def obstacle_distances(
+        self,
+        world: Any,
+        obstacles: Sequence[Obstacle],
+        pairs: Sequence[tuple[int, int]],
+    ) -> np.ndarray:
+        """Signed distances [m] of ``(body, obstacle)`` pairs."""
+        raise NotImplementedError
+
+    def self_closest(
+        self, world: Any, a: int, b: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Closest points (world) [m] of bodies ``a`` and ``b``."""
+        raise NotImplementedError
+
+    def obstacle_closest(
+        self, world: Any, k: int, obstacle: Obstacle
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Closest points (world) [m] of body ``k`` and an obstacle."""
+        raise NotImplementedError
+
+
+class CapsuleSet(BodySet):
+    """The robot's fitted capsules (see :func:`robots.fit_capsules`)."""
+
+    kind = "capsules"
+
+    def self_pairs(self) -> tuple[tuple[int, int], ...]:  # noqa: D102
+        return capsule_pairs(self.robot)
+
+    def self_needs_plane(self) -> bool:  # noqa: D102
+        return False
+
+    def self_rows(self, kin, a, b, margin, plane):  # noqa: D102
+        expr = capsule_distance_sx(kin, self.bodies[a], self.bodies[b])
+        return Rows(expr, np.array([margin]), (self.pair_label(a, b),))
+
+    def obstacle_rows(self, kin, k, obstacle, margin, plane):  # noqa: D102
+        where = f"{self.label(k)} / {obstacle.name}"
+        capsule = self.bodies[k]
+        if isinstance(obstacle, HalfSpace):
+            expr = capsule_halfspace_clearances_sx(
+                kin, capsule, obstacle.normal, obstacle.offset
+            )
+            return Rows(
+                expr, np.full(2, margin), (f"{where} end a", f"{where} end b")
+            )
+        assert plane is not None
+        points, radius = _obstacle_generators(obstacle)
+        expr = separating_plane_rows_sx(
+            kin, capsule, points, radius, plane[:3], plane[3]
+        )
+        size = int(expr.numel())
+        lower = np.zeros(size)
+        lower[:2] = margin
+        labels = (
+            (f"{where} end a", f"{where} end b")
+            + tuple(f"{where} obstacle side {i}" for i in range(size - 3))
+            + (f"{where} plane norm",)
+        )
+        return Rows(expr, lower, labels)
+
+    def world(self, q):  # noqa: D102
+        return capsule_world_segments(self.robot.model, self.bodies, q)
+
+    def self_distances(self, world, pairs):  # noqa: D102
+        A, B, radii = world
+        return capsule_pair_distances(A, B, radii, list(pairs))
+
+    def obstacle_distances(self, world, obstacles, pairs):  # noqa: D102
+        A, B, radii = world
+        return environment_distances(A, B, radii, obstacles, list(pairs))
+
+    def self_closest(self, world, a, b):  # noqa: D102
+        A, B, radii = world
+        ends = [(A[a], B[a]), (A[b], B[b])]
+        # Closest points of the segments, then out to the surfaces.
+        s = np.linspace(0.0, 1.0, 41)[:, None]
+        p = ends[0][0] + s * (ends[0][1] - ends[0][0])
+        r = ends[1][0] + s * (ends[1][1] - ends[1][0])
+        d = np.linalg.norm(p[:, None] - r[None], axis=2)
+        i, j = np.unravel_index(int(np.argmin(d)), d.shape)
+        u = r[j] - p[i]
+        u = u / max(float(np.linalg.norm(u)), 1e-12)
+        return p[i] + radii[a] * u, r[j] - radii[b] * u
+
+    def obstacle_closest(self, world, k, obstacle):  # noqa: D102
+        A, B, radii = world
+        _, on_body, on_obstacle = capsule_obstacle_distance(
+            A[k], B[k], float(radii[k]), obstacle
+        )
+        return on_body, on_obstacle
+
+
+class PolytopeSet(BodySet):
+    """One outer polytope per collision object (:mod:`robots.polytopes`)."""
+
+    kind = "polytopes"
+
+    def __init__(self, robot: RobotModel, bodies: Sequence[Any]) -> None:
+        super().__init__(robot, bodies)
+        self._convex = [_convex(np.asarray(b.vertices)) for b in self.bodies]
+
+    def self_pairs(self) -> tuple[tuple[int, int], ...]:  # noqa: D102
+        index = {
+            g.name: k
+            for k, g in enumerate(self.robot.collision_model.geometryObjects)
+        }
+        by_geometry = {int(b.geometry): k for k, b in enumerate(self.bodies)}
+        return tuple(
+            (by_geometry[index[a]], by_geometry[index[b]])
+            for a, b in self.robot.collision_pairs
+        )
+
+    def self_needs_plane(self) -> bool:  # noqa: D102
+        return True
+
+    def _vertices_sx(self, kin: SymbolicKinematics, k: int) -> ca.SX:
+        """World vertices (3, n) of body ``k`` as SX of q."""
+        R, p = kin.joint_placement(self.parent_joint(k))
+        local = ca.DM(np.asarray(self.bodies[k].vertices, dtype=float).T)
+        return R @ local + ca.repmat(p, 1, local.shape[1])
+
+    def self_rows(self, kin, a, b, margin, plane):  # noqa: D102
+        assert plane is not None
+        w, beta = plane[:3], plane[3]
+        va = self._vertices_sx(kin, a)
+        vb = self._vertices_sx(kin, b)
+        where = self.pair_label(a, b)
+        expr = ca.vertcat(
+            (w.T @ va - beta).T, (beta - w.T @ vb).T, 1.0 - ca.sumsqr(w)
+        )
+        na, nb = va.shape[1], vb.shape[1]
+        lower = np.concatenate([np.full(na + nb, 0.5 * margin), np.zeros(1)])
+        labels = (
+            tuple(f"{where} vertex {self.label(a)}[{i}]" for i in range(na))
+            + tuple(f"{where} vertex {self.label(b)}[{i}]" for i in range(nb))
+            + (f"{where} plane norm",)
+        )
+        return Rows(expr, lower, labels)
+
+    def obstacle_rows(self, kin, k, obstacle, margin, plane):  # noqa: D102
+        v = self._vertices_sx(kin, k)
+        n = v.shape[1]
+        where = f"{self.label(k)} / {obstacle.name}"
+        vertex_labels = tuple(f"{where} vertex {i}" for i in range(n))
+        if isinstance(obstacle, HalfSpace):
+            expr = (ca.DM(obstacle.normal).T @ v - obstacle.offset).T
+            return Rows(expr, np.full(n, margin), vertex_labels)
+        assert plane is not None
+        w, beta = plane[:3], plane[3]
+        points, radius = _obstacle_generators(obstacle)
+        side = [beta - ca.dot(w, ca.DM(c)) - radius for c in points]
+        expr = ca.vertcat((w.T @ v - beta).T, *side, 1.0 - ca.sumsqr(w))
+        lower = np.concatenate([np.full(n, margin), np.zeros(len(side) + 1)])
+        labels = (
+            vertex_labels
+            + tuple(f"{where} obstacle side {i}" for i in range(len(side)))
+            + (f"{where} plane norm",)
+        )
+        return Rows(expr, lower, labels)
+
+    def world(self, q):  # noqa: D102
+        model = self.robot.model
+        data = model.createData()
+        pin.forwardKinematics(model, data, np.asarray(q, dtype=float))
+        return [
+            _coal_transform(data.oMi[self.parent_joint(k)])
+            for k in range(len(self.bodies))
+        ]
+
+    def self_distances(self, world, pairs):  # noqa: D102
+        return np.array(
+            [
+                _signed_distance(
+                    self._convex[a], world[a], self._convex[b], world[b]
+                )[0]
+                for a, b in pairs
+            ],
+            dtype=float,
+        )
+
+    def obstacle_distances(self, world, obstacles, pairs):  # noqa: D102
+        out = np.zeros(len(pairs))
+        for row, (k, o) in enumerate(pairs):
+            obstacle = obstacles[o]
+            if isinstance(obstacle, HalfSpace):
+                v = self._world_vertices(world, k)
+                out[row] = float(obstacle.signed_distance(v).min())
+            else:
+                shape, placement = obstacle.coal_geometry()
+                out[row] = _signed_distance(
+                    self._convex[k],
+                    world[k],
+                    shape,
+                    _coal_transform(placement),
+                )[0]
+        return out
+
+    def _world_vertices(self, world: Any, k: int) -> np.ndarray:
+        transform = world[k]
+        local = np.asarray(self.bodies[k].vertices, dtype=float)
+        return local @ np.asarray(transform.getRotation()).T + np.asarray(
+            transform.getTranslation()
+        )
+
+    def self_closest(self, world, a, b):  # noqa: D102
+        _, p1, p2 = _signed_distance(
+            self._convex[a], world[a], self._convex[b], world[b]
+        )
+        return p1, p2
+
+    def obstacle_closest(self, world, k, obstacle):  # noqa: D102
+        if isinstance(obstacle, HalfSpace):
+            v = self._world_vertices(world, k)
+            i = int(np.argmin(obstacle.signed_distance(v)))
+            height = float(obstacle.signed_distance(v[i : i + 1])[0])
+            return v[i], v[i] - height * obstacle.normal
+        shape, placement = obstacle.coal_geometry()
+        _, p1, p2 = _signed_distance(
+            self._convex[k], world[k], shape, _coal_transform(placement)
+        )
+        return p1, p2
+
+
+def _convex(vertices: np.ndarray) -> Any:
+    """The coal convex hull of points (n, 3) [m]."""
+    points = coal.StdVec_Vec3s()
+    for v in np.asarray(vertices, dtype=float):
+        points.append(v)
+    return coal.Convex.convexHull(points, False, "")
+
+
+@functools.lru_cache(maxsize=None)
+def body_set(robot: RobotModel, kind: str) -> BodySet:
+    """The collision bodies of a robot (cached per robot and kind).
+
+    Args:
+        robot: The robot.
+        kind: ``"capsules"`` or ``"polytopes"``.
+
+    Raises:
+        InvalidInputError: On an unknown kind.
+    """
+    if kind == "capsules":
+        return CapsuleSet(robot, fit_capsules(robot))
+    if kind == "polytopes":
+        from robots.polytopes import fit_polytopes
+
+        return PolytopeSet(robot, fit_polytopes(robot))
+    raise InvalidInputError(
+        "collision_geometry", kind, "expected 'capsules' or 'polytopes'"
+    )
+
+
+__all__ = [
+    "COLLISION_GEOMETRIES",
+    "BodySet",
+    "CapsuleSet",
+    "PolytopeSet",
+    "Rows",
+    "body_set",
+]
