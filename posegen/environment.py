@@ -21,10 +21,14 @@ see :func:`supporting_obstacles`).
 
 When a scenario gives no environment, :func:`default_environment` builds
 one from the contacts: a horizontal floor under the lowest contact point,
-plus a support patch under each contact (a slab :data:`PATCH_THICKNESS`
-thick whose top face is the contact plane, extending
-:data:`PATCH_MARGIN` beyond the contact polygon, oriented by the contact
-normal), so that steps, slopes and tables exist by default.
+plus a support patch under each planar contact (a slab
+:data:`PATCH_THICKNESS` thick whose top face is the contact plane,
+extending :data:`PATCH_MARGIN` beyond the contact polygon, oriented by
+the contact normal), so that steps, slopes and tables exist by default.
+A patch is cut back on a side where it would come within
+:data:`PATCH_CLEARANCE` of another contact that is not above it (the
+other foot beside a step): the environment never contradicts the
+contacts it is built from.
 
 Distances of robot capsules to obstacles are exact: for a half-space, the
 signed heights of the capsule's end points minus its radius; for boxes
@@ -45,6 +49,8 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from robust_region.contacts import frame_from_normal
+
 from .exceptions import InvalidInputError
 
 #: Distance [m] within which an obstacle supports a contact point.
@@ -56,6 +62,10 @@ PATCH_THICKNESS: float = 0.03
 #: How far [m] the default support patch extends beyond the contact
 #: polygon.
 PATCH_MARGIN: float = 0.05
+
+#: Clearance [m] kept between a default support patch and the other
+#: contacts.
+PATCH_CLEARANCE: float = 0.02
 
 #: Name of the default floor.
 FLOOR_NAME: str = "floor"
@@ -229,7 +239,7 @@ class Bar:
         axis = self.b - self.a
         length = float(np.linalg.norm(axis))
         z = axis / length if length > 0 else np.array([0.0, 0.0, 1.0])
-        rotation = _frame_from_z(z)
+        rotation = frame_from_normal(z)
         return (
             coal.Capsule(self.radius, length),
             pin.SE3(rotation, 0.5 * (self.a + self.b)),
@@ -237,18 +247,6 @@ class Bar:
 
 
 Obstacle = Union[HalfSpace, Box, Bar]
-
-
-def _frame_from_z(z: np.ndarray) -> np.ndarray:
-    """A rotation whose third column is the unit vector ``z``."""
-    helper = (
-        np.array([1.0, 0.0, 0.0])
-        if abs(z[0]) < 0.9
-        else np.array([0.0, 1.0, 0.0])
-    )
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
 
 
 @dataclass(frozen=True)
@@ -358,6 +356,8 @@ def support_patch(
     *,
     margin: float = PATCH_MARGIN,
     thickness: float = PATCH_THICKNESS,
+    keep_out: Sequence[np.ndarray] = (),
+    clearance: float = PATCH_CLEARANCE,
 ) -> Box:
     """The slab under a contact.
 
@@ -368,13 +368,49 @@ def support_patch(
         points: Contact points (k, 3) in the surface frame [m] (z = 0).
         margin: Extension beyond the points' bounding rectangle [m].
         thickness: Slab thickness [m] below the contact plane.
+        keep_out: World points (m, 3) of the other contacts [m]: the
+            extension is cut back, side by side, so that the slab stays
+            ``clearance`` away from every other contact that is not
+            above its top face (a foot beside a step's edge).
+        clearance: See ``keep_out`` [m].
 
     Returns:
         A box whose top face is the contact plane.
     """
     local = np.atleast_2d(np.asarray(points, dtype=float))
-    lower = local[:, :2].min(axis=0) - margin
-    upper = local[:, :2].max(axis=0) + margin
+    lower = local[:, :2].min(axis=0)
+    upper = local[:, :2].max(axis=0)
+    low_margin = np.full(2, float(margin))
+    high_margin = np.full(2, float(margin))
+    for other in keep_out:
+        world = np.atleast_2d(np.asarray(other, dtype=float))
+        rel = (world - placement.translation) @ placement.rotation
+        if rel[:, 2].min() > clearance:  # above the top face: no conflict
+            continue
+        other_low = rel[:, :2].min(axis=0)
+        other_high = rel[:, :2].max(axis=0)
+        for axis in range(2):
+            across = 1 - axis
+            overlaps = (
+                other_low[across] < upper[across] + margin + clearance
+                and other_high[across] > lower[across] - margin - clearance
+            )
+            if not overlaps:
+                continue
+            if other_low[axis] >= upper[axis]:
+                gap = other_low[axis] - upper[axis] - clearance
+                high_margin[axis] = min(high_margin[axis], max(gap, 0.0))
+            elif other_high[axis] <= lower[axis]:
+                gap = lower[axis] - other_high[axis] - clearance
+                low_margin[axis] = min(low_margin[axis], max(gap, 0.0))
+            elif (
+                other_low[axis] + other_high[axis] > lower[axis] + upper[axis]
+            ):  # overlapping rectangles: no extension towards the other
+                high_margin[axis] = 0.0
+            else:
+                low_margin[axis] = 0.0
+    lower = lower - low_margin
+    upper = upper + high_margin
     centre_local = np.array(
         [*(0.5 * (lower + upper)), -0.5 * thickness], dtype=float
     )
@@ -426,10 +462,22 @@ def default_environment(
         floor_obstacle = HalfSpace(FLOOR_NAME, lowest, up)
         obstacles.append(floor_obstacle)
     wanted = [True] * len(contacts) if patches is None else list(patches)
-    for (name, placement, points), keep in zip(contacts, wanted):
+    world_points = [
+        np.atleast_2d(np.asarray(points, dtype=float)) @ placement.rotation.T
+        + placement.translation
+        for _, placement, points in contacts
+    ]
+    for index, ((name, placement, points), keep) in enumerate(
+        zip(contacts, wanted)
+    ):
         if not keep:
             continue
-        patch = support_patch(f"{name}_support", placement, points)
+        patch = support_patch(
+            f"{name}_support",
+            placement,
+            points,
+            keep_out=[w for j, w in enumerate(world_points) if j != index],
+        )
         if floor_obstacle is not None and np.all(
             floor_obstacle.signed_distance(patch.vertices) <= 1e-9
         ):

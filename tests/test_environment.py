@@ -204,3 +204,24 @@ def test_duplicate_names_raise():
                 ),
             )
         )
+
+
+def test_patch_never_reaches_into_another_contact():
+    """A patch is cut back towards a nearby contact that is not above it.
+
+    Two feet side by side, one on a 10 degree roll slope: the slope's patch
+    would reach 5 cm under the other sole; it stops 2 cm short of it.
+    """
+    tilted = pin.SE3(pin.rpy.rpyToMatrix(0.17, 0, 0), np.array([0, 0.1, 0]))
+    flat = pin.SE3(np.eye(3), np.array([0.0, -0.07, 0.0]))
+    env = default_environment(
+        [("left", tilted, FOOT), ("right", flat, FOOT)], floor=False
+    )
+    left, right = env.obstacles
+    right_sole = FOOT + flat.translation
+    left_sole = FOOT @ tilted.rotation.T + tilted.translation
+    assert np.all(left.signed_distance(right_sole) >= 0.02 - 1e-9)
+    assert np.all(right.signed_distance(left_sole) >= -1e-9)
+    # Away from the other contact, the patch keeps its 5 cm margin.
+    far = tilted.act(np.array([0.1 + 0.049, 0.0, -0.001]))
+    assert left.signed_distance(far[None])[0] < 0
