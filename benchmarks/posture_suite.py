@@ -74,7 +74,13 @@ from posegen import (  # noqa: E402
     build_posture_problem,
     solve_posture,
 )
-from posegen.problem import DEFAULT_CONE_SIDES, contact_stance  # noqa: E402
+from posegen.meshes import environment_penetration  # noqa: E402
+from posegen.problem import (  # noqa: E402
+    DEFAULT_COLLISION_GEOMETRY,
+    DEFAULT_CONE_SIDES,
+    contact_stance,
+    targets_environment,
+)
 from posegen.verify import verify_posture  # noqa: E402
 from robots import (  # noqa: E402
     RobotModel,
@@ -82,6 +88,7 @@ from robots import (  # noqa: E402
     load_robot,
     surface_placement,
 )
+from robots.collision import hull_vertices  # noqa: E402
 from robust_region.accelerations import AccelerationSet, lozenge  # noqa: E402
 from robust_region.feasibility import is_in_equilibrium  # noqa: E402
 
@@ -134,6 +141,13 @@ KNEEL_FLEXION = (1.3, 1.7)
 #: Mean normal of the support is clipped to this [-] before flattening.
 _EPS = 1e-12
 
+#: Largest mesh penetration [m] of a witness into its default
+#: environment (contact links touch their supports at 0).
+WITNESS_PENETRATION: float = 1e-3
+
+#: Per-component contact force bound of every scenario, in robot weights.
+FORCE_LIMIT_FACTOR: float = 2.0
+
 
 @dataclass(frozen=True)
 class SuiteScenario:
@@ -148,6 +162,10 @@ class SuiteScenario:
         forces: Witness contact forces (n_points, 3) [N], world frame,
             applied by the environment on the robot, read-only.
         gm: Robust lateral amplitude [m/s^2], None when static only.
+        force_limit: Per-component contact force bound [N] (section II-B
+            safeguard: :data:`FORCE_LIMIT_FACTOR` times the weight, an
+            actuator-strength bound that keeps the regions of bilateral
+            stances, e.g. palms on opposite walls, bounded).
     """
 
     name: str
@@ -157,6 +175,7 @@ class SuiteScenario:
     targets: tuple[ContactTarget, ...]
     forces: np.ndarray
     gm: float | None
+    force_limit: float | None = None
 
     @property
     def accelerations(self) -> AccelerationSet | None:
@@ -175,6 +194,7 @@ class SuiteScenario:
             "robot": self.robot,
             "family": self.family,
             "gm": self.gm,
+            "force_limit": self.force_limit,
             "witness": self.witness.tolist(),
             "contacts": [
                 {
@@ -264,6 +284,32 @@ def _knee_q_indices(robot: RobotModel) -> list[tuple[int, float]]:
         down = reference[i] - robot.lower_limits[i]
         result.append((i, 1.0 if up >= down else -1.0))
     return result
+
+
+def _lowest_foot_point(robot: RobotModel, q: np.ndarray) -> float:
+    """Lowest hull vertex height [m] of the sole links at ``q``."""
+    model = robot.model
+    data = model.createData()
+    geometry_data = pin.GeometryData(robot.collision_model)
+    pin.updateGeometryPlacements(
+        model, data, robot.collision_model, geometry_data, q
+    )
+    joints = {
+        model.frames[model.getFrameId(robot.surfaces[name].frame)].parentJoint
+        for name in ("left_foot", "right_foot")
+    }
+    lowest = np.inf
+    for k, geometry in enumerate(robot.collision_model.geometryObjects):
+        if geometry.parentJoint not in joints:
+            continue
+        try:
+            local = hull_vertices(geometry)
+        except Exception:  # noqa: BLE001 (curved primitive: its origin)
+            local = np.zeros((1, 3))
+        placement = geometry_data.oMg[k]
+        world = local @ placement.rotation.T + placement.translation
+        lowest = min(lowest, float(world[:, 2].min()))
+    return lowest
 
 
 def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -361,6 +407,7 @@ def witness_forces(
     *,
     torque_ratio: float = 1.0,
     cone_sides: int = WITNESS_CONE_SIDES,
+    force_limit: float | None = None,
 ) -> np.ndarray | None:
     r"""Contact forces in whole-body static equilibrium at ``q`` (LP).
 
@@ -386,6 +433,7 @@ def witness_forces(
         targets: Contact targets (points read at ``q``).
         torque_ratio: :math:`\rho`, fraction of the effort limits [-].
         cone_sides: Sides of the pyramid.
+        force_limit: Bound on each force component [N] (None: none).
 
     Returns:
         The forces (n_points, 3) [N], or None when infeasible (or when
@@ -434,7 +482,12 @@ def witness_forces(
         b_ub=b_ub,
         A_eq=JT[:6],
         b_eq=gravity_torque[:6],
-        bounds=[(None, None)] * (3 * n),
+        bounds=[
+            (None, None)
+            if force_limit is None
+            else (-force_limit, force_limit)
+        ]
+        * (3 * n),
         method="highs",
     )
     if result.status != 0:
@@ -520,6 +573,9 @@ class _Generator:
         report = check_collisions(robot, self.reference)
         self.reference_distances = np.array(report.distances)
         self.mass = robot_mass(robot)
+        self.force_limit = (
+            FORCE_LIMIT_FACTOR * self.mass * float(np.linalg.norm(GRAVITY))
+        )
 
     def sample_witness(
         self, family: str, rng: np.random.Generator
@@ -578,11 +634,47 @@ class _Generator:
             self.mass,
             GRAVITY,
             friction_scale=math.cos(math.pi / DEFAULT_CONE_SIDES),
+            force_limit=self.force_limit,
         )
         for gm in GM_LADDER:
             if is_in_equilibrium(stance, com, lozenge(gm, GRAVITY)):
                 return gm
         return None
+
+    def lift_toes(
+        self,
+        q: np.ndarray,
+        surfaces: Sequence[str],
+        frictions: Sequence[float],
+        primary: Sequence[str],
+    ) -> np.ndarray:
+        """Set each ankle below a knee to the limit that lifts the feet.
+
+        The ankle joint is the child of the knee joint; of its two
+        limits, the one whose placed witness has the highest lowest foot
+        hull vertex is kept.
+        """
+        model = self.robot.model
+        best = q
+        best_height = -np.inf
+        ankles = [
+            model.joints[j].idx_q
+            for j in range(1, model.njoints)
+            if model.joints[j].nq == 1
+            and any(
+                model.joints[model.parents[j]].idx_q == i
+                for i, _ in self.knees
+            )
+        ]
+        for side in (self.robot.lower_limits, self.robot.upper_limits):
+            candidate = q.copy()
+            for i in ankles:
+                candidate[i] = 0.9 * side[i] + 0.1 * self.reference[i]
+            placed, _ = self.place(candidate, surfaces, frictions, primary)
+            height = _lowest_foot_point(self.robot, placed)
+            if height > best_height:
+                best, best_height = candidate, height
+        return best
 
     def attempt(
         self, family: str, rng: np.random.Generator
@@ -591,22 +683,37 @@ class _Generator:
         surfaces = _contacts_of(family, rng)
         frictions = [float(rng.uniform(*FRICTION_RANGE)) for _ in surfaces]
         q = self.sample_witness(family, rng)
-        if not self.collision_free(q):
-            return None, "self collision"
         supports = [s for s in surfaces if "foot" in s or "knee" in s]
         primary = (
             [str(rng.choice(supports))]
             if "foot" in supports[0]
             else (supports)
         )
+        if family == "knees_hands":
+            # Kneeling with the shins near the floor: point the feet
+            # along the shins (the ankle limit that lifts the toes most).
+            q = self.lift_toes(q, surfaces, frictions, primary)
+        if not self.collision_free(q):
+            return None, "self collision"
         q, targets = self.place(q, surfaces, frictions, primary)
         normals = {t.surface.name: t.normal for t in targets}
         if not any(normals[s][2] > UPWARD_NZ for s in supports):
             return None, "no upward support"
         if any(n[2] < WALL_NZ for n in normals.values()):
             return None, "normal against gravity"
+        # The witness must also be feasible for the environment the
+        # library builds from these contacts (floor, support patches).
+        depth, _ = environment_penetration(
+            self.robot, targets_environment(targets, GRAVITY), q
+        )
+        if depth > WITNESS_PENETRATION:
+            return None, "environment penetration"
         forces = witness_forces(
-            self.robot, q, targets, torque_ratio=WITNESS_TORQUE_RATIO
+            self.robot,
+            q,
+            targets,
+            torque_ratio=WITNESS_TORQUE_RATIO,
+            force_limit=self.force_limit,
         )
         if forces is None:
             return None, "force LP infeasible"
@@ -682,6 +789,7 @@ def generate_scenarios(
                 targets=targets,
                 forces=forces,
                 gm=gm,
+                force_limit=generator.force_limit,
             )
         )
         turn += 1
@@ -733,13 +841,18 @@ def _worst_penetration(verification: Any) -> float | None:
 
 
 def solve_scenario(
-    scenario: SuiteScenario, robust: bool, **ipopt_options: Any
+    scenario: SuiteScenario,
+    robust: bool,
+    *,
+    collision_geometry: str = DEFAULT_COLLISION_GEOMETRY,
+    **ipopt_options: Any,
 ) -> dict[str, Any]:
     """Build, solve and verify the static or robust posture.
 
     Args:
         scenario: The scenario.
         robust: Robust posture (lozenge of ``scenario.gm``) or static.
+        collision_geometry: ``"capsules"`` or ``"polytopes"``.
         **ipopt_options: Passed to :func:`posegen.solve_posture`.
 
     Returns:
@@ -773,12 +886,15 @@ def solve_scenario(
             reference="half_sitting",
             environment=None,
             ground=True,
+            collision_geometry=collision_geometry,
+            force_limit=scenario.force_limit,
         )
         solution = solve_posture(problem, **ipopt_options)
     except PostureSolveError as error:
         record.update(
             status="failed",
             reason=f"{error.status}: {error.worst_group}",
+            message=str(error),
             iterations=error.iterations,
             wall_time_s=time.perf_counter() - start,
         )
@@ -812,6 +928,7 @@ def run_suite(
     *,
     modes: Sequence[str] = ("static", "robust"),
     progress: bool = True,
+    collision_geometry: str = DEFAULT_COLLISION_GEOMETRY,
     **ipopt_options: Any,
 ) -> list[dict[str, Any]]:
     """Solve and verify every scenario in every mode.
@@ -820,6 +937,7 @@ def run_suite(
         scenarios: From :func:`generate_suite`.
         modes: ``"static"`` and/or ``"robust"``.
         progress: Show a tqdm progress bar.
+        collision_geometry: ``"capsules"`` or ``"polytopes"``.
         **ipopt_options: Passed to :func:`posegen.solve_posture`.
 
     Returns:
@@ -839,7 +957,10 @@ def run_suite(
         }
         for mode in modes:
             record[mode] = solve_scenario(
-                scenario, mode == "robust", **ipopt_options
+                scenario,
+                mode == "robust",
+                collision_geometry=collision_geometry,
+                **ipopt_options,
             )
         records.append(record)
     return records
@@ -934,6 +1055,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--quick", action="store_true", help="5 scenarios per robot"
     )
     parser.add_argument("--max-iter", type=int, default=None)
+    parser.add_argument(
+        "--report",
+        type=Path,
+        default=None,
+        help="also write a markdown report (e.g. benchmarks/POSTURE_SUITE.md)",
+    )
+    parser.add_argument(
+        "--collision-geometry",
+        choices=["capsules", "polytopes"],
+        default=DEFAULT_COLLISION_GEOMETRY,
+        help="bodies standing for the link meshes in the NLP",
+    )
     parser.add_argument("-v", "--verbose", action="store_true")
     args = parser.parse_args(argv)
     logging.basicConfig(
@@ -952,7 +1085,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{json.dumps(stats.to_dict())}"
     )
     options = {} if args.max_iter is None else {"max_iter": args.max_iter}
-    records = run_suite(scenarios, modes=args.modes, **options)
+    records = run_suite(
+        scenarios,
+        modes=args.modes,
+        collision_geometry=args.collision_geometry,
+        **options,
+    )
     table = summary_table(records, args.modes)
     print(table)
     write_json_atomic(
@@ -961,6 +1099,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "seed": args.seed,
             "count": count,
             "robots": args.robots,
+            "collision_geometry": args.collision_geometry,
             "generation": stats.to_dict(),
             "generation_s": generation_s,
             "total_s": time.perf_counter() - start,
@@ -970,7 +1109,64 @@ def main(argv: Sequence[str] | None = None) -> int:
         },
     )
     print(f"wrote {args.out}")
+    if args.report is not None:
+        write_text_atomic(
+            args.report,
+            markdown_report(
+                args, stats, records, table, time.perf_counter() - start
+            ),
+        )
+        print(f"wrote {args.report}")
     return 0
+
+
+def markdown_report(
+    args: argparse.Namespace,
+    stats: GenerationStats,
+    records: Sequence[dict[str, Any]],
+    table: str,
+    total_s: float,
+) -> str:
+    """The suite's results as a markdown page."""
+    generation = stats.to_dict()
+    lines = [
+        "# Posture suite: witness scenarios",
+        "",
+        f"`python benchmarks/posture_suite.py --count {args.count} "
+        f"--seed {args.seed} --robots {' '.join(args.robots)} "
+        f"--collision-geometry {args.collision_geometry}` "
+        f"({total_s / 60:.1f} min on this machine, 2 cores).",
+        "",
+        "Each scenario places the contact surfaces where a sampled, "
+        "mesh-collision-free witness posture has them; it is kept only if "
+        "the witness is inside the default environment (floor, support "
+        "patches) and a force distribution with friction, torque and force "
+        "limits exists at the witness (an LP); the robust G is the largest "
+        "lozenge of 0.5, 1.0, 1.5 m/s^2 under which the witness CoM is "
+        "robust. Solves start from the reference posture, never from the "
+        "witness. A success is a posture solved and verified by "
+        "`posegen.verify` (Pinocchio, coal on the meshes, a separate "
+        "equilibrium SOCP).",
+        "",
+        table.replace("\nFailures by reason:", "\n**Failures by reason:**"),
+        "",
+        "Generation (attempts, kept, rejections by reason):",
+        "",
+        "```",
+        json.dumps(generation, indent=1),
+        "```",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write a text file through a temporary file and a rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    with os.fdopen(handle, "w") as stream:
+        stream.write(text)
+    os.replace(temp, path)
 
 
 if __name__ == "__main__":
