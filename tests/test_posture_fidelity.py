@@ -192,3 +192,30 @@ def test_bad_environment_names_the_obstacle():
     )
     with pytest.raises(ScenarioError, match=r"environment\[0\]\.center"):
         parse_scenario(doc)
+
+
+def test_bilateral_box_squeeze_with_safeguards():
+    """Two palms squeezing a box (examples/talos_squeeze_box.json).
+
+    Bilateral: the palms push on opposite faces, so the region needs the
+    CoM-ball and force-limit safeguards of section II-B.
+    """
+    from pathlib import Path
+
+    from posegen import load_scenario
+
+    path = Path(__file__).resolve().parents[1] / "examples"
+    scenario = load_scenario(path / "talos_squeeze_box.json")
+    assert scenario.com_ball is not None and scenario.force_limit == 300
+    solution = solve_posture(scenario.build(robust=True))
+    report = verify_posture(solution)
+    assert report.ok, report.summary()
+    # Both palms push inwards, each with a real share of the squeeze.
+    forces = solution.forces.reshape(-1, 3)
+    palms = [
+        k
+        for k, (frame, _) in enumerate(solution.problem.point_frames)
+        if "gripper" in frame
+    ]
+    lateral = forces[palms, 1]
+    assert lateral.min() < -1.0 and lateral.max() > 1.0  # [N]
