@@ -14,9 +14,9 @@ import urllib.request
 from pathlib import Path
 
 import numpy as np
-import umsgpack
 import pinocchio as pin
 import pytest
+import umsgpack
 
 pytest.importorskip("meshcat")
 
