@@ -511,7 +511,7 @@ def obstacle_from_dict(data: Mapping[str, Any]) -> Obstacle:
     kind = data.get("type")
     if kind in ("cylinder", "capsule"):
         kind = "bar"
-    if kind not in _OBSTACLE_KEYS:
+    if not isinstance(kind, str) or kind not in _OBSTACLE_KEYS:
         raise InvalidInputError(
             "type", data.get("type"), "expected plane, box, bar or cylinder"
         )

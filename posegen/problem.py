@@ -1524,7 +1524,7 @@ def build_posture_problem(
             kin.point_position(frame, local) for frame, local in point_frames
         ]
         robust_rows = []
-        robust_labels = []
+        robust_labels: list[str] = []
         for k, g_k in enumerate(np.asarray(accelerations.accelerations)):
             forces = ca.reshape(force_scale * phis[k], 3, n_points)
             total = ca.sum2(forces) + mass * ca.DM(g_k)
