@@ -86,6 +86,18 @@ def segment_distances(
         a > tiny, np.clip((b - c) / np.maximum(a, tiny), 0, 1), 0.0
     )
     s = np.where(low, s_low, np.where(high, s_high, s))
+    # Degenerate segments (Ericson's special cases): a point against a
+    # segment, or two points.
+    point2 = e <= tiny
+    s = np.where(
+        point2 & (a > tiny), np.clip(-c / np.maximum(a, tiny), 0, 1), s
+    )
+    t = np.where(point2, 0.0, t)
+    point1 = a <= tiny
+    t = np.where(
+        point1 & (e > tiny), np.clip(f / np.maximum(e, tiny), 0, 1), t
+    )
+    s = np.where(point1, 0.0, s)
     closest1 = P0 + s[:, None] * d1
     closest2 = Q0 + t[:, None] * d2
     return np.linalg.norm(closest1 - closest2, axis=1)

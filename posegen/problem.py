@@ -141,6 +141,15 @@ DEFAULT_COLLISION_ACTIVATION: float = 0.04
 #: :data:`DEFAULT_COLLISION_ACTIVATION`).
 DEFAULT_ENVIRONMENT_ACTIVATION: float = 0.1
 
+#: Pairs closer than the margin plus this at the reference posture [m]
+#: are relaxed (see :func:`_collision_pairs`).
+RELAXED_BAND: float = 0.002
+
+#: Polytope pairs closer than this at the reference posture [m] are not
+#: constrained (a separating plane would be active there); the mesh check
+#: of the returned posture still covers them.
+PLANE_RELAX_MIN: float = 0.004
+
 #: Smallest distance [m] a separating plane certifies (see
 #: :func:`pair_rows`).
 PLANE_MIN_MARGIN: float = 1e-3
@@ -1110,11 +1119,12 @@ def _collision_pairs(
     Pairs on the same joint (constant distance) are skipped. Pairs closer
     than ``margin`` at the reference posture (conservative bodies overlap
     there although the real geometry does not: the robot's collision
-    pairs exclude hulls that touch at the reference) are *relaxed*:
-    capsules may not get closer than there (less
-    :data:`RELAXED_SLACK`); polytopes, which need a separating plane,
-    keep the distance they have if it is positive and are otherwise left
-    to the mesh check of the result.
+    pairs exclude hulls that touch at the reference), or within
+    :data:`RELAXED_BAND` of it, are *relaxed*: capsules may not get closer
+    than there less :data:`RELAXED_SLACK`; polytopes, which need a
+    separating plane, keep half the distance they have if it exceeds
+    :data:`PLANE_RELAX_MIN` and are otherwise left to the mesh check of
+    the result. No constraint is thus active at the reference posture.
 
     Args:
         bodies: The collision bodies.
@@ -1136,18 +1146,21 @@ def _collision_pairs(
     ]
     values = bodies.self_distances(bodies.world(q_reference), candidates)
     limit = np.inf if activation is None else max(activation, margin)
-    kept = [p for p, d in zip(candidates, values) if d >= margin]
-    relaxed = [i for i, d in enumerate(values) if d < margin]
+    # Pairs within RELAXED_BAND of the margin would be (nearly) active
+    # at the robot's own reference posture: relax them too.
+    near = margin + RELAXED_BAND
+    kept = [p for p, d in zip(candidates, values) if d >= near]
+    relaxed = [i for i, d in enumerate(values) if d < near]
     constrained = [
         (*candidates[i], margin)
         for i, d in enumerate(values)
-        if margin <= d < limit
+        if near <= d < limit
     ]
     for i in relaxed:
         bound = float(values[i]) - RELAXED_SLACK
         if bodies.self_needs_plane():
-            if values[i] <= 1e-4:
-                continue
+            if values[i] <= PLANE_RELAX_MIN:
+                continue  # left to the mesh check of the result
             bound = 0.5 * float(values[i])
         constrained.append((*candidates[i], bound))
     logger.info(

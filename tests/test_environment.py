@@ -37,6 +37,10 @@ def test_box_signed_distance_exact_cases():
 def test_segment_distances_match_brute_force():
     rng = np.random.default_rng(0)
     P0, P1, Q0, Q1 = (rng.normal(size=(100, 3)) for _ in range(4))
+    # Degenerate segments (points, as sphere capsules have) too.
+    Q1[:20] = Q0[:20]
+    P1[20:40] = P0[20:40]
+    P1[40:50], Q1[40:50] = P0[40:50], Q0[40:50]
     exact = segment_distances(P0, P1, Q0, Q1)
     s = np.linspace(0, 1, 801)
     for k in range(100):

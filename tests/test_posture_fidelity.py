@@ -219,3 +219,41 @@ def test_bilateral_box_squeeze_with_safeguards():
     ]
     lateral = forces[palms, 1]
     assert lateral.min() < -1.0 and lateral.max() > 1.0  # [N]
+
+
+@pytest.mark.parametrize("geometry", ["polytopes", "capsules"])
+@pytest.mark.parametrize("name", ["talos", "g1", "romeo"])
+def test_reference_posture_leaves_every_body_constraint_slack(name, geometry):
+    """At the robot's own reference posture (feet where it has them),
+    no collision or environment row is violated or active (1 mm slack)."""
+    robot = load_robot(name)
+    q = robot.reference_posture()
+    targets = [
+        ContactTarget(
+            robot.surfaces[foot], surface_placement(robot, foot, q), 0.7
+        )
+        for foot in ("left_foot", "right_foot")
+    ]
+    problem = build_posture_problem(
+        robot,
+        targets,
+        collisions=True,
+        collision_geometry=geometry,
+        collision_activation=None,  # every pair, not only close ones
+        environment_activation=None,
+    )
+    x0 = problem.initial_guess(q)
+    values = problem.constraint_values(x0)
+    for group, start, stop in problem.groups:
+        if group not in ("collision", "environment"):
+            continue
+        # The norm row of a separating plane is a normalisation (|w| = 1
+        # at the start), not a distance: leave it out.
+        rows = [
+            i
+            for i in range(start, stop)
+            if not problem.labels[i].endswith("plane norm")
+        ]
+        slack = values[rows] - problem.lbg[rows]
+        worst = int(np.argmin(slack))
+        assert slack[worst] > 1e-3, problem.labels[rows[worst]]
