@@ -15,15 +15,16 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE))
+
+from common import write_text_atomic  # noqa: E402
 
 from robots import fit_polytopes, load_robot  # noqa: E402
 from robots.polytopes import polytope_excess  # noqa: E402
@@ -89,10 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.robots:
         lines += robot_table(name)
     text = "\n".join(lines)
-    handle, temp = tempfile.mkstemp(dir=args.out.parent, suffix=".tmp")
-    with os.fdopen(handle, "w") as stream:
-        stream.write(text)
-    os.replace(temp, args.out)
+    write_text_atomic(args.out, text)
     print(text)
     return 0
 
