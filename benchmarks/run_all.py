@@ -208,6 +208,44 @@ def summary_table(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+#: Reports of the posture fidelity benchmarks, written by their scripts
+#: (they take minutes: run them apart from ``make paper``).
+FIDELITY_REPORTS = (
+    (
+        "POSTURE_SUITE.md",
+        "python benchmarks/posture_suite.py --count 105 --seed 0 "
+        "--report benchmarks/POSTURE_SUITE.md",
+    ),
+    (
+        "PRIMITIVES.md",
+        "python benchmarks/primitive_excess.py --out benchmarks/PRIMITIVES.md",
+    ),
+)
+
+
+def posture_fidelity_section() -> list[str]:
+    """REPORT.md lines embedding the posture fidelity reports.
+
+    The witness suite (``POSTURE_SUITE.md``) and the per-object excess of
+    the collision bodies (``PRIMITIVES.md``), as their scripts last wrote
+    them; a missing report is named with the command that writes it.
+    """
+    lines = ["## Posture fidelity: witness suite and collision bodies", ""]
+    for name, command in FIDELITY_REPORTS:
+        path = HERE / name
+        if not path.is_file():
+            lines += [f"`benchmarks/{name}` is missing: run `{command}`.", ""]
+            continue
+        text = path.read_text()
+        # Demote the report's headings under this section.
+        body = [
+            "#" + line if line.startswith("#") else line
+            for line in text.splitlines()
+        ]
+        lines += [*body, "", f"(`{command}`)", ""]
+    return lines
+
+
 def write_report(
     path: Path,
     own: list[dict[str, Any]],
@@ -299,6 +337,7 @@ def write_report(
         for key in ("stdout", "stderr"):
             if entry.get(key):
                 lines += [f"{key}:", "", "```", entry[key], "```", ""]
+    lines += posture_fidelity_section()
     lines += ["## Figures", ""]
     for png in sorted(out.glob("*.png")):
         lines += [f"![{png.stem}]({relative}/{png.name})", ""]
