@@ -45,9 +45,6 @@ from __future__ import annotations
 import functools
 import hashlib
 import logging
-import os
-import tempfile
-import zipfile
 from dataclasses import dataclass
 from itertools import product
 from pathlib import Path
@@ -62,7 +59,13 @@ from .collision import hull_geometry, hull_vertices
 from .primitives import (
     CACHE_ENVIRONMENT_VARIABLE as CACHE_ENVIRONMENT_VARIABLE,
 )
-from .primitives import cache_directory, cache_key, point_distances
+from .primitives import (
+    cache_directory,
+    cache_key,
+    point_distances,
+    read_cache_arrays,
+    write_cache_arrays,
+)
 
 if TYPE_CHECKING:
     from .loader import RobotModel
@@ -496,28 +499,15 @@ def save_polytopes(
         True when written; False (logged at debug level) when the
         directory cannot be created or written.
     """
-    temporary: Path | None = None
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(
-            dir=path.parent, prefix=path.stem, suffix=".tmp", delete=False
-        ) as stream:
-            temporary = Path(stream.name)
-            np.savez(
-                stream,
-                version=np.array(POLYTOPE_FIT_VERSION),
-                key=np.array(key),
-                counts=np.array([len(p.vertices) for p in polytopes]),
-                vertices=np.vstack([p.vertices for p in polytopes]),
-                excess=np.array([p.excess for p in polytopes], dtype=float),
-            )
-        os.replace(temporary, path)
-    except OSError as exn:
-        logger.debug("polytope cache not written to %s: %s", path, exn)
-        if temporary is not None:
-            temporary.unlink(missing_ok=True)
-        return False
-    return True
+    return write_cache_arrays(
+        path,
+        "polytope",
+        version=np.array(POLYTOPE_FIT_VERSION),
+        key=np.array(key),
+        counts=np.array([len(p.vertices) for p in polytopes]),
+        vertices=np.vstack([p.vertices for p in polytopes]),
+        excess=np.array([p.excess for p in polytopes], dtype=float),
+    )
 
 
 def load_polytopes(
@@ -534,13 +524,8 @@ def load_polytopes(
         The polytopes, or None when the file is missing, unreadable, of
         another version or key, or malformed.
     """
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {name: np.array(data[name]) for name in data.files}
-    except FileNotFoundError:
-        return None
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
-        logger.debug("polytope cache %s unreadable: %s", path, e)
+    arrays = read_cache_arrays(path, "polytope")
+    if arrays is None:
         return None
     objects = robot.collision_model.geometryObjects
     try:

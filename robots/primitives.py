@@ -933,6 +933,59 @@ def cache_path(
     return directory / f"capsules-{robot.name}-{key[:24]}.npz"
 
 
+def write_cache_arrays(path: Path, what: str, **arrays: np.ndarray) -> bool:
+    """Write arrays to an ``.npz`` cache file atomically.
+
+    Written to a temporary file in the same directory, then renamed, so a
+    reader never sees a partial file.
+
+    Args:
+        path: Cache file.
+        what: What is cached, for the log (e.g. ``"capsule"``).
+        **arrays: The arrays to store.
+
+    Returns:
+        True when written; False (logged at debug level) when the
+        directory cannot be created or written.
+    """
+    temporary: Path | None = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(
+            dir=path.parent, prefix=path.stem, suffix=".tmp", delete=False
+        ) as stream:
+            temporary = Path(stream.name)
+            np.savez(stream, **arrays)  # type: ignore[arg-type]
+        os.replace(temporary, path)
+    except OSError as exn:
+        logger.debug("%s cache not written to %s: %s", what, path, exn)
+        if temporary is not None:
+            temporary.unlink(missing_ok=True)
+        return False
+    return True
+
+
+def read_cache_arrays(path: Path, what: str) -> dict[str, np.ndarray] | None:
+    """Read the arrays of an ``.npz`` cache file.
+
+    Args:
+        path: Cache file.
+        what: What is cached, for the log.
+
+    Returns:
+        The arrays, or None when the file is missing or unreadable
+        (logged at debug level).
+    """
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {name: np.array(data[name]) for name in data.files}
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+        logger.debug("%s cache %s unreadable: %s", what, path, e)
+        return None
+
+
 def save_capsules(
     path: Path, robot: RobotModel, capsules: tuple[Capsule, ...], key: str
 ) -> bool:
@@ -949,30 +1002,17 @@ def save_capsules(
         directory cannot be created or written.
     """
     del robot  # the key identifies it
-    temporary: Path | None = None
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(
-            dir=path.parent, prefix=path.stem, suffix=".tmp", delete=False
-        ) as stream:
-            temporary = Path(stream.name)
-            np.savez(
-                stream,
-                version=np.array(FIT_VERSION),
-                key=np.array(key),
-                geometry=np.array([c.geometry for c in capsules], dtype=int),
-                part=np.array([c.part for c in capsules], dtype=int),
-                a=np.array([c.a for c in capsules], dtype=float),
-                b=np.array([c.b for c in capsules], dtype=float),
-                radius=np.array([c.radius for c in capsules], dtype=float),
-            )
-        os.replace(temporary, path)
-    except OSError as exn:
-        logger.debug("capsule cache not written to %s: %s", path, exn)
-        if temporary is not None:
-            temporary.unlink(missing_ok=True)
-        return False
-    return True
+    return write_cache_arrays(
+        path,
+        "capsule",
+        version=np.array(FIT_VERSION),
+        key=np.array(key),
+        geometry=np.array([c.geometry for c in capsules], dtype=int),
+        part=np.array([c.part for c in capsules], dtype=int),
+        a=np.array([c.a for c in capsules], dtype=float),
+        b=np.array([c.b for c in capsules], dtype=float),
+        radius=np.array([c.radius for c in capsules], dtype=float),
+    )
 
 
 def load_capsules(
@@ -990,13 +1030,8 @@ def load_capsules(
         another version or key, or malformed (shapes, non-finite values,
         negative radii, geometry indices and parts not in order).
     """
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {name: np.array(data[name]) for name in data.files}
-    except FileNotFoundError:
-        return None
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
-        logger.debug("capsule cache %s unreadable: %s", path, e)
+    arrays = read_cache_arrays(path, "capsule")
+    if arrays is None:
         return None
     try:
         version, stored_key = int(arrays["version"]), str(arrays["key"])
