@@ -42,6 +42,12 @@ def main() -> None:
     """Run the benchmark cases."""
     repeats = int(sys.argv[1]) if len(sys.argv) > 1 else 10
     bench("region, self-collision", repeats, collisions=True)
+    bench(
+        "region, self-collision, capsules",
+        repeats,
+        collisions=True,
+        collision_geometry="capsules",
+    )
     bench("region, no collision", repeats, collisions=False)
     bench(
         "direct, self-collision",

@@ -828,6 +828,28 @@ class SymbolicKinematics:
 _CACHE: dict[int, SymbolicKinematics] = {}
 
 
+def velocity_names(model: pin.Model) -> list[str]:
+    """Joint name of each velocity row (``name[k]`` for multi-DoF joints)."""
+    names = [""] * model.nv
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        for k in range(joint.nv):
+            suffix = f"[{k}]" if joint.nv > 1 else ""
+            names[joint.idx_v + k] = model.names[j] + suffix
+    return names
+
+
+def configuration_names(model: pin.Model) -> list[str]:
+    """Joint name of each configuration entry (``name[k]`` for multi)."""
+    names = [""] * model.nq
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        for k in range(joint.nq):
+            suffix = f"[{k}]" if joint.nq > 1 else ""
+            names[joint.idx_q + k] = model.names[j] + suffix
+    return names
+
+
 def _fingerprint(model: pin.Model) -> tuple[str, int, int, int, int]:
     """Cheap summary of a model to detect that it was changed."""
     return (model.name, model.nq, model.nv, model.njoints, model.nframes)

@@ -1,14 +1,19 @@
 """Penetration of the real geometry: self and environment (coal).
 
-The posture NLP works on conservative capsules; the returned posture is
-checked here on the robot's real collision geometry, the convex hulls of
-its collision meshes (a hull contains its mesh, so a hull distance is a
-lower bound of the mesh distance: the check is conservative), with coal's
-signed distances (EPA penetration depth when negative). Half-spaces are
-measured exactly as the lowest hull vertex's height.
+The posture NLP works on conservative bodies (polytopes or capsules); the
+returned posture is checked here on the robot's real collision geometry,
+the convex hulls of its collision meshes (a hull contains its mesh, so a
+hull distance is a lower bound of the mesh distance: the check is
+conservative), with coal's signed distances (EPA penetration depth when
+negative). Half-spaces are measured in closed form
+(:func:`half_space_distance`). :mod:`posegen.solve` rejects a posture
+that penetrates by more than 5 mm, and :mod:`posegen.verify` reports the
+same numbers.
 """
 
 from __future__ import annotations
+
+import math
 
 import coal
 import numpy as np
@@ -16,9 +21,8 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from robots import RobotModel, check_collisions
-from robots.collision import hull_vertices
 
-from .environment import Environment, HalfSpace
+from .environment import Environment, HalfSpace, Obstacle
 
 
 def self_penetration(robot: RobotModel, q: npt.ArrayLike) -> tuple[float, str]:
@@ -43,6 +47,135 @@ def self_penetration(robot: RobotModel, q: npt.ArrayLike) -> tuple[float, str]:
     return -worst.distance, f"{worst.pair[0]} / {worst.pair[1]}"
 
 
+def _geometry_vertices(
+    geometry: coal.CollisionGeometry,
+) -> np.ndarray | None:
+    """Vertices (n, 3) [m] of a polytope in its frame (None if curved)."""
+    if isinstance(geometry, coal.Convex):
+        return np.array(geometry.points(), dtype=float)
+    if isinstance(geometry, coal.Box):
+        half = np.asarray(geometry.halfSide, dtype=float)
+        signs = np.array(
+            [[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)],
+            dtype=float,
+        )
+        return signs * half
+    return None
+
+
+def half_space_distance(
+    geometry: coal.CollisionGeometry,
+    placement: pin.SE3,
+    half_space: HalfSpace,
+) -> float | None:
+    r"""Exact signed distance of a convex shape to a half-space.
+
+    For a polytope, :math:`\min_v n^T v - h` over its world vertices
+    :math:`v`; for a sphere, :math:`n^T c - h - r`; for a capsule, the
+    lowest end point minus the radius; for a cylinder, its centre's
+    height minus :math:`l |a^T n| + r \sqrt{1 - (a^T n)^2}` (half
+    length :math:`l`, axis :math:`a`). Negative values are penetration
+    depths (the translation along :math:`n` that separates them).
+
+    Args:
+        geometry: coal shape (``Convex``, ``Box``, ``Sphere``,
+            ``Capsule`` or ``Cylinder``), expressed in its frame.
+        placement: World placement of the shape's frame.
+        half_space: The obstacle.
+
+    Returns:
+        The signed distance [m], or None for other shapes (use coal).
+    """
+    n = half_space.normal
+    h = half_space.offset
+    rotation = np.asarray(placement.rotation)
+    translation = np.asarray(placement.translation)
+    vertices = _geometry_vertices(geometry)
+    if vertices is not None:
+        world = vertices @ rotation.T + translation
+        return float(np.min(world @ n) - h)
+    if isinstance(geometry, coal.Sphere):
+        return float(n @ translation - h - geometry.radius)
+    if isinstance(geometry, coal.Capsule):
+        axis = rotation[:, 2] * geometry.halfLength
+        ends = np.array([translation - axis, translation + axis])
+        return float(np.min(ends @ n) - h - geometry.radius)
+    if isinstance(geometry, coal.Cylinder):
+        cosine = float(rotation[:, 2] @ n)
+        sine = math.sqrt(max(0.0, 1.0 - cosine * cosine))
+        return float(
+            n @ translation
+            - h
+            - geometry.halfLength * abs(cosine)
+            - geometry.radius * sine
+        )
+    return None
+
+
+def coal_distance(
+    first: coal.CollisionGeometry,
+    first_placement: pin.SE3,
+    second: coal.CollisionGeometry,
+    second_placement: pin.SE3,
+) -> float:
+    """Signed distance [m] between two coal shapes (negative: depth).
+
+    Args:
+        first: First shape, in its frame.
+        first_placement: World placement of the first shape.
+        second: Second shape.
+        second_placement: World placement of the second shape.
+
+    Returns:
+        coal's signed distance (GJK, then EPA when penetrating).
+    """
+    request = coal.DistanceRequest()
+    request.enable_signed_distance = True
+    result = coal.DistanceResult()
+    return float(
+        coal.distance(
+            first,
+            coal.Transform3s(
+                first_placement.rotation, first_placement.translation
+            ),
+            second,
+            coal.Transform3s(
+                second_placement.rotation, second_placement.translation
+            ),
+            request,
+            result,
+        )
+    )
+
+
+def obstacle_distance(
+    geometry: coal.CollisionGeometry,
+    placement: pin.SE3,
+    obstacle: Obstacle,
+) -> float:
+    """Signed distance [m] of a robot shape to an obstacle.
+
+    Half-spaces use the exact formula of :func:`half_space_distance`
+    (coal's ``Halfspace`` agrees on convex hulls, see the tests, but the
+    closed form does not depend on it); other obstacles use
+    :func:`coal_distance` on :meth:`~posegen.environment.Box.coal_geometry`.
+
+    Args:
+        geometry: Robot shape (a convex hull or a primitive).
+        placement: Its world placement.
+        obstacle: The obstacle.
+
+    Returns:
+        Signed distance, negative when penetrating.
+    """
+    if isinstance(obstacle, HalfSpace):
+        exact = half_space_distance(geometry, placement, obstacle)
+        if exact is not None:
+            return exact
+    shape, shape_placement = obstacle.coal_geometry()
+    return coal_distance(geometry, placement, shape, shape_placement)
+
+
 def geometry_obstacle_distances(
     robot: RobotModel, environment: Environment, q: npt.ArrayLike
 ) -> np.ndarray:
@@ -54,7 +187,8 @@ def geometry_obstacle_distances(
         q: Configuration (nq,).
 
     Returns:
-        Negative where a hull penetrates an obstacle (minus the depth).
+        Negative where a hull penetrates an obstacle (minus the depth);
+        see :func:`obstacle_distance`.
     """
     model = robot.model
     data = model.createData()
@@ -63,31 +197,10 @@ def geometry_obstacle_distances(
     pin.updateGeometryPlacements(
         model, data, geometry_model, geometry_data, np.asarray(q, float)
     )
-    request = coal.DistanceRequest()
-    request.enable_signed_distance = True
-    shapes = [o.coal_geometry() for o in environment]
     out = np.zeros((len(robot.hulls), len(environment)))
     for i, hull in enumerate(robot.hulls):
-        placement = geometry_data.oMg[i]
-        transform = coal.Transform3s(placement.rotation, placement.translation)
         for j, obstacle in enumerate(environment):
-            if isinstance(obstacle, HalfSpace) and isinstance(
-                hull, (coal.Convex, coal.Box)
-            ):
-                local = hull_vertices(geometry_model.geometryObjects[i])
-                vertices = local @ placement.rotation.T + placement.translation
-                out[i, j] = float(obstacle.signed_distance(vertices).min())
-                continue
-            shape, where = shapes[j]
-            result = coal.DistanceResult()
-            out[i, j] = coal.distance(
-                hull,
-                transform,
-                shape,
-                coal.Transform3s(where.rotation, where.translation),
-                request,
-                result,
-            )
+            out[i, j] = obstacle_distance(hull, geometry_data.oMg[i], obstacle)
     return out
 
 

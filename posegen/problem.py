@@ -109,7 +109,9 @@ from .exceptions import InvalidInputError
 from .kinematics import (
     STANDARD_GRAVITY,
     SymbolicKinematics,
+    configuration_names,
     symbolic_kinematics,
+    velocity_names,
 )
 from .regions import ComRegion, robust_com_region, static_com_region
 
@@ -713,12 +715,8 @@ class PostureProblem:
 
     def _variable_label(self, index: int) -> str:
         """Name of decision variable ``index`` (joint name for q)."""
-        model = self.robot.model
-        if index < model.nq:
-            for joint in range(1, model.njoints):
-                start = model.joints[joint].idx_q
-                if start <= index < start + model.joints[joint].nq:
-                    return model.names[joint]
+        if index < self.nq:
+            return configuration_names(self.robot.model)[index]
         return f"x[{index}]"
 
 
@@ -1177,16 +1175,6 @@ def _collision_pairs(
     return kept, [candidates[i] for i in relaxed], constrained
 
 
-def _joint_row_names(model: pin.Model) -> list[str]:
-    """Joint name of each velocity row."""
-    names = [""] * model.nv
-    for joint in range(1, model.njoints):
-        start = model.joints[joint].idx_v
-        for k in range(model.joints[joint].nv):
-            names[start + k] = model.names[joint]
-    return names
-
-
 def _contact_rows(
     block: _RowBlock, kin: SymbolicKinematics, targets: Sequence[ContactTarget]
 ) -> None:
@@ -1432,7 +1420,7 @@ def build_posture_problem(
         for j in range(6, model.nv)
         if robot.actuated[j] and np.isfinite(effort[j]) and effort[j] > 0
     ]
-    joint_names = _joint_row_names(model)
+    joint_names = velocity_names(model)
     if rows_torque:
         block.add(
             "torque",

@@ -30,15 +30,16 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import coal
 import numpy as np
 import pinocchio as pin
 
 from robots import check_collisions
 from robust_region.feasibility import BALL_TOL, SLACK_TOL, equilibrium_slack
 
-from .environment import Environment, HalfSpace, Obstacle
+from .environment import Environment
 from .exceptions import InvalidInputError
+from .kinematics import configuration_names, velocity_names
+from .meshes import geometry_obstacle_distances
 from .metrics import joint_torques, real_stance
 from .solve import PostureSolution
 
@@ -203,157 +204,6 @@ def target_kind(target: Any) -> str:
     return str(kind)
 
 
-def _velocity_names(model: pin.Model) -> list[str]:
-    """Joint name of each velocity row (``name[k]`` for multi-DoF)."""
-    names = [""] * model.nv
-    for j in range(1, model.njoints):
-        joint = model.joints[j]
-        for k in range(joint.nv):
-            suffix = f"[{k}]" if joint.nv > 1 else ""
-            names[joint.idx_v + k] = model.names[j] + suffix
-    return names
-
-
-def _configuration_names(model: pin.Model) -> list[str]:
-    """Joint name of each configuration entry (``name[k]`` for multi)."""
-    names = [""] * model.nq
-    for j in range(1, model.njoints):
-        joint = model.joints[j]
-        for k in range(joint.nq):
-            suffix = f"[{k}]" if joint.nq > 1 else ""
-            names[joint.idx_q + k] = model.names[j] + suffix
-    return names
-
-
-def _geometry_vertices(
-    geometry: coal.CollisionGeometry,
-) -> np.ndarray | None:
-    """Vertices (n, 3) [m] of a polytope in its frame (None if curved)."""
-    if isinstance(geometry, coal.Convex):
-        return np.array(geometry.points(), dtype=float)
-    if isinstance(geometry, coal.Box):
-        half = np.asarray(geometry.halfSide, dtype=float)
-        signs = np.array(
-            [[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)],
-            dtype=float,
-        )
-        return signs * half
-    return None
-
-
-def half_space_distance(
-    geometry: coal.CollisionGeometry,
-    placement: pin.SE3,
-    half_space: HalfSpace,
-) -> float | None:
-    r"""Exact signed distance of a convex shape to a half-space.
-
-    For a polytope, :math:`\min_v n^T v - h` over its world vertices
-    :math:`v`; for a sphere, :math:`n^T c - h - r`; for a capsule, the
-    lowest end point minus the radius; for a cylinder, its centre's
-    height minus :math:`l |a^T n| + r \sqrt{1 - (a^T n)^2}` (half
-    length :math:`l`, axis :math:`a`). Negative values are penetration
-    depths (the translation along :math:`n` that separates them).
-
-    Args:
-        geometry: coal shape (``Convex``, ``Box``, ``Sphere``,
-            ``Capsule`` or ``Cylinder``), expressed in its frame.
-        placement: World placement of the shape's frame.
-        half_space: The obstacle.
-
-    Returns:
-        The signed distance [m], or None for other shapes (use coal).
-    """
-    n = half_space.normal
-    h = half_space.offset
-    rotation = np.asarray(placement.rotation)
-    translation = np.asarray(placement.translation)
-    vertices = _geometry_vertices(geometry)
-    if vertices is not None:
-        world = vertices @ rotation.T + translation
-        return float(np.min(world @ n) - h)
-    if isinstance(geometry, coal.Sphere):
-        return float(n @ translation - h - geometry.radius)
-    if isinstance(geometry, coal.Capsule):
-        axis = rotation[:, 2] * geometry.halfLength
-        ends = np.array([translation - axis, translation + axis])
-        return float(np.min(ends @ n) - h - geometry.radius)
-    if isinstance(geometry, coal.Cylinder):
-        cosine = float(rotation[:, 2] @ n)
-        sine = math.sqrt(max(0.0, 1.0 - cosine * cosine))
-        return float(
-            n @ translation
-            - h
-            - geometry.halfLength * abs(cosine)
-            - geometry.radius * sine
-        )
-    return None
-
-
-def coal_distance(
-    first: coal.CollisionGeometry,
-    first_placement: pin.SE3,
-    second: coal.CollisionGeometry,
-    second_placement: pin.SE3,
-) -> float:
-    """Signed distance [m] between two coal shapes (negative: depth).
-
-    Args:
-        first: First shape, in its frame.
-        first_placement: World placement of the first shape.
-        second: Second shape.
-        second_placement: World placement of the second shape.
-
-    Returns:
-        coal's signed distance (GJK, then EPA when penetrating).
-    """
-    request = coal.DistanceRequest()
-    request.enable_signed_distance = True
-    result = coal.DistanceResult()
-    return float(
-        coal.distance(
-            first,
-            coal.Transform3s(
-                first_placement.rotation, first_placement.translation
-            ),
-            second,
-            coal.Transform3s(
-                second_placement.rotation, second_placement.translation
-            ),
-            request,
-            result,
-        )
-    )
-
-
-def obstacle_distance(
-    geometry: coal.CollisionGeometry,
-    placement: pin.SE3,
-    obstacle: Obstacle,
-) -> float:
-    """Signed distance [m] of a robot shape to an obstacle.
-
-    Half-spaces use the exact formula of :func:`half_space_distance`
-    (coal's ``Halfspace`` agrees on convex hulls, see the tests, but the
-    closed form does not depend on it); other obstacles use
-    :func:`coal_distance` on :meth:`~posegen.environment.Box.coal_geometry`.
-
-    Args:
-        geometry: Robot shape (a convex hull or a primitive).
-        placement: Its world placement.
-        obstacle: The obstacle.
-
-    Returns:
-        Signed distance, negative when penetrating.
-    """
-    if isinstance(obstacle, HalfSpace):
-        exact = half_space_distance(geometry, placement, obstacle)
-        if exact is not None:
-            return exact
-    shape, shape_placement = obstacle.coal_geometry()
-    return coal_distance(geometry, placement, shape, shape_placement)
-
-
 def _worst(
     items: Sequence[tuple[float, tuple[str, ...]]],
     default: float = 0.0,
@@ -481,7 +331,7 @@ def _check_torque(
     robot = solution.problem.robot
     effort = np.asarray(robot.effort_limits, dtype=float)
     actuated = np.asarray(robot.actuated, dtype=bool)
-    names = _velocity_names(robot.model)
+    names = velocity_names(robot.model)
     rows = [
         (abs(float(tau[j])) / effort[j] - 1.0, (names[j],))
         for j in range(robot.model.nv)
@@ -497,7 +347,7 @@ def _check_joint_limits(solution: PostureSolution, tol: float) -> Check:
     q = np.asarray(solution.q, dtype=float)
     lower = np.asarray(robot.lower_limits, dtype=float)
     upper = np.asarray(robot.upper_limits, dtype=float)
-    names = _configuration_names(robot.model)
+    names = configuration_names(robot.model)
     # Index 7 onwards: the free-flyer's bounds are meaningless.
     rows = [
         (float(max(lower[i] - q[i], q[i] - upper[i])), (names[i],))
@@ -601,23 +451,15 @@ def _check_environment(
 ) -> Check:
     """Deepest penetration of a robot hull into an obstacle."""
     robot = solution.problem.robot
-    model = robot.model
-    geometry_model = robot.collision_model
-    data = model.createData()
-    geometry_data = pin.GeometryData(geometry_model)
-    pin.updateGeometryPlacements(
-        model, data, geometry_model, geometry_data, np.asarray(solution.q)
-    )
-    rows = []
-    for k, geometry_object in enumerate(geometry_model.geometryObjects):
-        placement = geometry_data.oMg[k]
-        for obstacle in environment:
-            distance = obstacle_distance(robot.hulls[k], placement, obstacle)
-            rows.append((distance, (geometry_object.name, obstacle.name)))
-    if not rows:
+    if not len(environment):
         return Check("environment penetration", 0.0, tol, True, (), "m")
-    distance, where = min(rows, key=lambda row: row[0])
-    value = max(0.0, -float(distance))
+    distances = geometry_obstacle_distances(robot, environment, solution.q)
+    i, j = np.unravel_index(int(np.argmin(distances)), distances.shape)
+    where = (
+        robot.collision_model.geometryObjects[int(i)].name,
+        environment.obstacles[int(j)].name,
+    )
+    value = max(0.0, -float(distances[i, j]))
     return Check(
         "environment penetration", value, tol, value <= tol, where, "m"
     )

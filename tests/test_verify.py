@@ -13,12 +13,11 @@ import pytest
 
 from posegen.environment import Box, Environment, HalfSpace
 from posegen.exceptions import InvalidInputError
+from posegen.meshes import coal_distance, half_space_distance
 from posegen.problem import ContactTarget, build_posture_problem
 from posegen.solve import solve_posture
 from posegen.verify import (
     CHECK_NAMES,
-    coal_distance,
-    half_space_distance,
     target_kind,
     verify_posture,
 )
