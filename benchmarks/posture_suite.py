@@ -75,7 +75,10 @@ from posegen import (  # noqa: E402
     build_posture_problem,
     solve_posture,
 )
-from posegen.meshes import environment_penetration  # noqa: E402
+from posegen.meshes import (  # noqa: E402
+    environment_penetration,
+    hull_world_points,
+)
 from posegen.problem import (  # noqa: E402
     DEFAULT_COLLISION_GEOMETRY,
     DEFAULT_CONE_SIDES,
@@ -89,7 +92,6 @@ from robots import (  # noqa: E402
     load_robot,
     surface_placement,
 )
-from robots.collision import hull_vertices  # noqa: E402
 from robust_region.accelerations import AccelerationSet, lozenge  # noqa: E402
 from robust_region.feasibility import is_in_equilibrium  # noqa: E402
 
@@ -288,29 +290,17 @@ def _knee_q_indices(robot: RobotModel) -> list[tuple[int, float]]:
 
 
 def _lowest_foot_point(robot: RobotModel, q: np.ndarray) -> float:
-    """Lowest hull vertex height [m] of the sole links at ``q``."""
+    """Lowest hull point height [m] of the sole links at ``q``."""
     model = robot.model
-    data = model.createData()
-    geometry_data = pin.GeometryData(robot.collision_model)
-    pin.updateGeometryPlacements(
-        model, data, robot.collision_model, geometry_data, q
-    )
     joints = {
         model.frames[model.getFrameId(robot.surfaces[name].frame)].parentJoint
         for name in ("left_foot", "right_foot")
     }
-    lowest = np.inf
-    for k, geometry in enumerate(robot.collision_model.geometryObjects):
-        if geometry.parentJoint not in joints:
-            continue
-        try:
-            local = hull_vertices(geometry)
-        except Exception:  # noqa: BLE001 (curved primitive: its origin)
-            local = np.zeros((1, 3))
-        placement = geometry_data.oMg[k]
-        world = local @ placement.rotation.T + placement.translation
-        lowest = min(lowest, float(world[:, 2].min()))
-    return lowest
+    return min(
+        float(points[:, 2].min())
+        for parent, points in hull_world_points(robot, q)
+        if parent in joints
+    )
 
 
 def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:

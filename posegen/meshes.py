@@ -25,6 +25,38 @@ from robots import RobotModel, check_collisions
 from .environment import Environment, HalfSpace, Obstacle
 
 
+def hull_world_points(
+    robot: RobotModel, q: npt.ArrayLike
+) -> list[tuple[int, np.ndarray]]:
+    """World points of each collision hull at ``q``.
+
+    Args:
+        robot: The robot.
+        q: Configuration (nq,).
+
+    Returns:
+        ``(parent joint, points (n, 3) [m])`` per collision geometry
+        object, in order: the hull's vertices for polytopes and boxes,
+        the shape's centre for curved primitives (spheres, capsules,
+        cylinders).
+    """
+    model = robot.model
+    data = model.createData()
+    geometry_model = robot.collision_model
+    geometry_data = pin.GeometryData(geometry_model)
+    pin.updateGeometryPlacements(
+        model, data, geometry_model, geometry_data, np.asarray(q, float)
+    )
+    out = []
+    for k, geometry_object in enumerate(geometry_model.geometryObjects):
+        local = _geometry_vertices(robot.hulls[k])
+        local = np.zeros((1, 3)) if local is None else local
+        placement = geometry_data.oMg[k]
+        world = local @ placement.rotation.T + placement.translation
+        out.append((int(geometry_object.parentJoint), world))
+    return out
+
+
 def self_penetration(robot: RobotModel, q: npt.ArrayLike) -> tuple[float, str]:
     """Deepest penetration between the robot's collision pairs.
 

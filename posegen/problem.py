@@ -1027,33 +1027,20 @@ def _contact_neighbourhood(
     :data:`CONTACT_NEIGHBOURHOOD` of the contact surface's origin.
     """
     from robots import surface_placement
-    from robots.collision import hull_vertices
 
-    model = robot.model
+    from .meshes import hull_world_points
+
     q = robot.reference_posture()
     origin = surface_placement(robot, target.surface, q).translation
-    data = model.createData()
-    geometry_data = pin.GeometryData(robot.collision_model)
-    pin.updateGeometryPlacements(
-        model, data, robot.collision_model, geometry_data, q
-    )
+    hulls = hull_world_points(robot, q)
     joints = {root}
-    for joint in _descendant_joints(model, root) - {root}:
-        near = True
-        for k, geometry in enumerate(robot.collision_model.geometryObjects):
-            if geometry.parentJoint != joint:
-                continue
-            try:
-                local = hull_vertices(geometry)
-            except Exception:  # curved primitive: use its placement
-                local = np.zeros((1, 3))
-            placement = geometry_data.oMg[k]
-            world = local @ placement.rotation.T + placement.translation
-            if np.linalg.norm(world - origin, axis=1).max() > (
-                CONTACT_NEIGHBOURHOOD
-            ):
-                near = False
-                break
+    for joint in _descendant_joints(robot.model, root) - {root}:
+        near = all(
+            np.linalg.norm(points - origin, axis=1).max()
+            <= CONTACT_NEIGHBOURHOOD
+            for parent, points in hulls
+            if parent == joint
+        )
         if near:
             joints.add(joint)
     return joints
