@@ -78,25 +78,45 @@ def test_talos_stances_solve_upright(talos, case, robust):
     assert report["environment penetration"].value <= 0.005
 
 
-def test_romeo_palm_down_on_a_table():
-    romeo = load_robot("romeo")
-    q = romeo.reference_posture()
+@pytest.mark.parametrize("height", [0.6, 0.8, 1.0])
+@pytest.mark.parametrize("name", ["talos", "romeo"])
+def test_palm_down_on_a_table(name, height):
+    """A palm flat on a table top at 0.6-1.0 m: solved, and no hull of
+    the hand or its fingers below the top (the whole table is an
+    obstacle, checked on the meshes)."""
+    from posegen.environment import Box, Environment, HalfSpace
+
+    robot = load_robot(name)
+    q = robot.reference_posture()
     targets = [
         ContactTarget(
-            romeo.surfaces[name], surface_placement(romeo, name, q), 0.7
+            robot.surfaces[foot], surface_placement(robot, foot, q), 0.7
         )
-        for name in ("left_foot", "right_foot")
+        for foot in ("left_foot", "right_foot")
     ]
-    table = pin.SE3(np.eye(3), np.array([0.35, -0.25, 0.8]))
+    reach = 0.45 if name == "talos" else 0.35
+    palm = pin.SE3(np.eye(3), np.array([reach, -0.25, height]))
     targets.append(
-        ContactTarget(romeo.surfaces["right_palm"], table, 0.6, "normal")
+        ContactTarget(robot.surfaces["right_palm"], palm, 0.6, "normal")
     )
+    table = Box(
+        "table",
+        [reach + 0.15, -0.25, 0.5 * height],
+        np.eye(3),
+        [0.5, 0.6, height],
+    )
+    floor = HalfSpace("floor", [0, 0, 0], [0, 0, 1])
     solution = solve_posture(
-        build_posture_problem(romeo, targets, collisions=True)
+        build_posture_problem(
+            robot,
+            targets,
+            collisions=True,
+            environment=Environment((floor, table)),
+        )
     )
     report = verify_posture(solution)
     assert report.ok, report.summary()
-    # Palm normal along the table's; no hull of the hand below the top.
+    # The palm normal is the table's; nothing of the robot in the table.
     assert report["contact orientation"].value <= 1e-4
     assert report["environment penetration"].value <= 0.005
 
