@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Sequence
+from typing import Any
 
 from robust_region.exceptions import InvalidInputError as _RegionInputError
 
@@ -121,6 +122,9 @@ class PostureSolveError(PosegenError):
         self.violations = dict(violations)
         self.details = list(details)
         self.relaxation = None if relaxation is None else dict(relaxation)
+        #: The posture problem of the failed solve (with its active set),
+        #: when known.
+        self.problem: Any = None
         if self.details:
             worst = "violated: " + "; ".join(
                 f"{group} {value:.3g} at {where}"

@@ -21,7 +21,8 @@ Constraints, by group (see :data:`GROUPS`):
     Each surface frame at its target, by the target's kind: position of
     the surface origin (3 rows, [m]) for all; ``"fixed"``: orientation,
     the vee of the antisymmetric part of :math:`R_t^T R(q)` (3 rows,
-    [-]); ``"normal"``: the surface z axis :math:`z(q)` along the target
+    [-]) and :math:`\operatorname{tr}(R_t^T R(q)) \ge 1` (the vee also
+    vanishes at a half-turn); ``"normal"``: the surface z axis :math:`z(q)` along the target
     normal, :math:`t_1^T z = t_2^T z = 0` and :math:`n^T z \ge 0` (the
     yaw about the normal is free); ``"point"``: nothing more.
 ``equilibrium``
@@ -1185,6 +1186,16 @@ def _contact_rows(
                 0.0,
                 0.0,
                 [f"{name} orientation {axis}" for axis in "xyz"],
+            )
+            # The vee of the antisymmetric part also vanishes at a
+            # half-turn (E symmetric, trace -1): keep the angle below
+            # 90 degrees (trace(E) = 1 + 2 cos(angle) >= 1).
+            block.add(
+                "contact",
+                ca.trace(E) - 1.0,
+                0.0,
+                np.inf,
+                [f"{name} orientation sign"],
             )
         elif target.kind == "normal":
             z = R[:, 2]

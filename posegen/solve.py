@@ -168,7 +168,9 @@ def solve_posture(
             reference posture is farther than this from its target [m]
             (e.g. a foot on a step), first solve the problem without its
             collision and environment rows (links start inside the step
-            there), and start the full problem from that posture.
+            there), and start the full problem from that posture. Without
+            ``q0`` otherwise, a failed solve from the reference posture is
+            retried once from that phase-one posture.
         **ipopt_options: IPOPT options (e.g. ``max_iter=100``), over
             :data:`DEFAULT_IPOPT_OPTIONS`.
 
@@ -183,66 +185,129 @@ def solve_posture(
             ``penetration_tol``.
     """
     options = {**DEFAULT_IPOPT_OPTIONS, **ipopt_options}
-    elapsed = 0.0
-    iterations = 0
-    current = problem._functions.get("extended", problem)
-    x_previous: np.ndarray | None = None
-    if q0 is None and _far_from_contacts(current, phase_one_threshold):
-        x_previous = _phase_one(current, options)
-        q0 = x_previous[: current.nq]
-    try:
-        for _ in range(max_collision_rounds):
-            solution = _solve_once(
-                current, q0, x_previous, options, feasibility_tol
+    problem_start = problem._functions.get("extended", problem)
+    # Starts, in order: the given q0; else the reference posture, then the
+    # phase-one posture (no collision or environment rows) as a retry, or
+    # the phase-one posture alone when the reference misses the contacts.
+    starts: list[str] = []
+    if q0 is not None:
+        starts.append("given")
+    elif not _far_from_contacts(problem_start, phase_one_threshold):
+        starts += ["reference", "phase one"]
+    else:
+        starts.append("phase one")
+    solution: PostureSolution | None = None
+    error: PostureSolveError | None = None
+    current = problem_start
+    for start in starts:
+        x_start: np.ndarray | None = None
+        q_start = None if q0 is None else np.asarray(q0, dtype=float)
+        if start == "phase one":
+            x_start = _phase_one(problem_start, options)
+            q_start = x_start[: problem_start.nq]
+        try:
+            solution, current = _solve_active_set(
+                problem_start,
+                q_start,
+                x_start,
+                options,
+                feasibility_tol,
+                max_collision_rounds,
             )
-            elapsed += solution.time_s
-            iterations += solution.iterations
-            q0 = solution.q
-            x_previous = solution.x
-            close_self, close_env, worst = _close_pairs(
-                current, solution.q, feasibility_tol
+            break
+        except PostureSolveError as exn:
+            error = exn
+            logger.info("posture solve from the %s failed: %s", start, exn)
+    if solution is None:
+        assert error is not None
+        if diagnose:
+            error = _with_relaxation(
+                error, error.problem or problem_start, None, None, options
             )
-            extended = current.with_active_pairs(close_self, close_env)
-            if worst is None:
-                break
-            if extended is current:
-                raise PostureSolveError(
-                    solution.status,
-                    iterations,
-                    worst[0],
-                    dict(solution.violations),
-                    [worst],
-                )
-            logger.debug(
-                "active set: %d collision and %d environment pairs added",
-                len(extended.collision_pairs) - len(current.collision_pairs),
-                len(extended.environment_pairs)
-                - len(current.environment_pairs),
-            )
-            current = extended
-        else:
-            violations = dict(solution.violations)
-            assert worst is not None
-            violations[worst[0]] = worst[1]
-            raise PostureSolveError(
-                "Collision_Active_Set_Not_Converged",
-                iterations,
-                worst[0],
-                violations,
-                [worst],
-            )
-    except PostureSolveError as error:
-        if diagnose and error.relaxation is None:
-            error = _with_relaxation(error, current, q0, x_previous, options)
-        raise error from None
+        raise error
     if current is not problem:
         # Keep the enlarged problem for later solves of the same scenario.
         problem._functions["extended"] = current
     if mesh_check:
-        _check_meshes(current, solution, iterations, penetration_tol)
-    return replace(
-        solution, problem=current, time_s=elapsed, iterations=iterations
+        _check_meshes(current, solution, solution.iterations, penetration_tol)
+    return solution
+
+
+def _solve_active_set(
+    problem: PostureProblem,
+    q0: np.ndarray | None,
+    x_previous: np.ndarray | None,
+    options: dict[str, Any],
+    feasibility_tol: float,
+    max_collision_rounds: int,
+) -> tuple[PostureSolution, PostureProblem]:
+    """Solve, add the close pairs, solve again (see :func:`solve_posture`).
+
+    Returns:
+        The solution (iterations and time summed over the rounds) and the
+        problem with its final active set.
+
+    Raises:
+        PostureSolveError: With ``problem`` set to the problem of the
+            failed round.
+    """
+    elapsed = 0.0
+    iterations = 0
+    current = problem
+    for _ in range(max_collision_rounds):
+        try:
+            solution = _solve_once(
+                current, q0, x_previous, options, feasibility_tol
+            )
+        except PostureSolveError as exn:
+            exn.problem = current
+            raise
+        elapsed += solution.time_s
+        iterations += solution.iterations
+        q0 = solution.q
+        x_previous = solution.x
+        close_self, close_env, worst = _close_pairs(
+            current, solution.q, feasibility_tol
+        )
+        extended = current.with_active_pairs(close_self, close_env)
+        if worst is None:
+            return (
+                replace(
+                    solution,
+                    problem=current,
+                    time_s=elapsed,
+                    iterations=iterations,
+                ),
+                current,
+            )
+        if extended is current:
+            error = PostureSolveError(
+                solution.status,
+                iterations,
+                worst[0],
+                dict(solution.violations),
+                [worst],
+            )
+            error.problem = current
+            raise error
+        logger.debug(
+            "active set: %d collision and %d environment pairs added",
+            len(extended.collision_pairs) - len(current.collision_pairs),
+            len(extended.environment_pairs) - len(current.environment_pairs),
+        )
+        current = extended
+    violations = dict(solution.violations)
+    assert worst is not None
+    violations[worst[0]] = worst[1]
+    error = PostureSolveError(
+        "Collision_Active_Set_Not_Converged",
+        iterations,
+        worst[0],
+        violations,
+        [worst],
     )
+    error.problem = current
+    raise error
 
 
 def _far_from_contacts(problem: PostureProblem, threshold: float) -> bool:
@@ -399,7 +464,7 @@ def _with_relaxation(
     except Exception as exn:  # diagnosis must never hide the real error
         logger.warning("elastic re-solve failed: %s", exn)
         return error
-    return PostureSolveError(
+    diagnosed = PostureSolveError(
         error.status,
         error.iterations,
         error.worst_group,
@@ -407,6 +472,8 @@ def _with_relaxation(
         error.details,
         relaxation,
     )
+    diagnosed.problem = error.problem
+    return diagnosed
 
 
 def relax_groups(
