@@ -23,8 +23,9 @@ Constraints, by group (see :data:`GROUPS`):
     the vee of the antisymmetric part of :math:`R_t^T R(q)` (3 rows,
     [-]) and :math:`\operatorname{tr}(R_t^T R(q)) \ge 1` (the vee also
     vanishes at a half-turn); ``"normal"``: the surface z axis
-    :math:`z(q)` along the target normal, :math:`t_1^T z = t_2^T z = 0` and :math:`n^T z \ge 0` (the
-    yaw about the normal is free); ``"point"``: nothing more.
+    :math:`z(q)` along the target normal, :math:`t_1^T z = t_2^T z = 0`
+    and :math:`n^T z \ge 0` (the yaw about the normal is free);
+    ``"point"``: nothing more.
 ``equilibrium``
     The 6 free-flyer rows of :math:`\tau = g(q) - \sum_i J_i^T f_i` vanish
     (divided by :math:`m\|g\|`).
