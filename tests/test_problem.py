@@ -96,3 +96,33 @@ def test_invalid_inputs(robot, problem):
         problem.initial_guess(np.zeros(3))
     with pytest.raises(InvalidInputError, match="friction"):
         ContactTarget(robot.surface("left_foot"), pin.SE3.Identity(), -1.0)
+
+
+def test_fixed_contact_rejects_a_half_turn(robot):
+    """A sole turned by half a turn about its normal zeroes the vee rows
+    (R_t^T R is symmetric) but violates the orientation-sign row."""
+    q = robot.reference_posture()
+    left = surface_placement(robot, "left_foot", q)
+    turned = pin.SE3(
+        left.rotation @ pin.rpy.rpyToMatrix(0, 0, np.pi), left.translation
+    )
+    targets = [
+        ContactTarget(robot.surface("left_foot"), turned, 0.7),
+        ContactTarget(
+            robot.surface("right_foot"),
+            surface_placement(robot, "right_foot", q),
+            0.7,
+        ),
+    ]
+    problem = build_posture_problem(robot, targets, reference=q)
+    values = problem.constraint_values(problem.initial_guess(q))
+    rows = {label: k for k, label in enumerate(problem.labels)}
+    for axis in "xyz":
+        assert abs(values[rows[f"left_foot orientation {axis}"]]) < 1e-12
+    sign = rows["left_foot orientation sign"]
+    assert values[sign] == pytest.approx(-2.0)  # trace(Rz(pi)) - 1
+    assert values[sign] < problem.lbg[sign]
+    details = problem.violation_details(problem.initial_guess(q), 1e-9)
+    assert ("contact", 2.0, "left_foot orientation sign") in [
+        (g, round(v, 9), w) for g, v, w in details
+    ]
