@@ -239,7 +239,7 @@ def posture_fidelity_section() -> list[str]:
         text = path.read_text()
         # Demote the report's headings under this section.
         body = [
-            "#" + line if line.startswith("#") else line
+            "##" + line if line.startswith("#") else line
             for line in text.splitlines()
         ]
         lines += [*body, "", f"(`{command}`)", ""]
