@@ -1084,8 +1084,10 @@ class SceneViewer:
     ) -> None:
         """Draw the obstacles a posture avoids under ``<name>/environment``.
 
-        Half-spaces are drawn as a 2 m square slab 2 cm thick under their
-        plane, boxes as boxes, bars as cylinders with spherical caps.
+        Half-spaces are drawn as a 2 m square slab 2 cm thick whose top is
+        3 mm under their plane (so that it does not flicker against the
+        scene's ground slab), boxes as boxes, bars as cylinders with
+        spherical caps.
 
         Args:
             obstacles: Obstacle objects of a posture-v1 document (see
@@ -1108,7 +1110,7 @@ class SceneViewer:
             node = self.visualizer[f"{name}/environment/{obstacle.name}"]
             if isinstance(obstacle, HalfSpace):
                 rotation = frame_from_normal(obstacle.normal)
-                centre = obstacle.point - 0.01 * obstacle.normal
+                centre = obstacle.point - 0.013 * obstacle.normal
                 node.set_object(mg.Box([2.0, 2.0, 0.02]), material)
             elif isinstance(obstacle, Box):
                 rotation, centre = obstacle.rotation, obstacle.center
