@@ -17,7 +17,6 @@ from robots import check_collisions, load_robot, surface_placement
 
 PATH = Path(__file__).resolve().parents[1] / "benchmarks/posture_suite.py"
 ROBOTS = ("talos", "g1", "romeo")
-RUNNER_ROBOTS = ("g1", "romeo")
 SEED = 0
 
 
@@ -158,35 +157,34 @@ def test_force_lp_infeasible_without_support() -> None:
     assert suite.witness_forces(robot, q, targets) is None
 
 
-def test_runner_static_verified(
+def test_runner_static_and_robust_verified(
     generated: tuple[list[Any], Any], tmp_path: Path
 ) -> None:
-    """The first feet scenario of g1 and romeo solves and verifies.
-
-    talos is left out: building and solving its NLP takes minutes
-    (about 50k capsule pairs), beyond this test's budget.
-    """
+    """The fixed seeded subset (5 scenarios per robot, seed 0), solved
+    static and robust from the reference posture and verified on the
+    meshes by an independent route (posegen.verify)."""
     scenarios, _ = generated
-    subset = [
-        next(s for s in scenarios if s.robot == r and s.family == "feet")
-        for r in RUNNER_ROBOTS
-    ]
-    records = suite.run_suite(subset, modes=("static",), progress=False)
-    verified = [r for r in records if r["static"]["verified"]]
-    # Measured: MEASURED_STATIC of the 2 (seed 0).
-    assert len(verified) >= MEASURED_STATIC, json.dumps(records, indent=1)
-    for record in verified:
-        static = record["static"]
-        assert static["failed"] == []
-        assert static["worst_penetration"] <= 0.005
-        assert math.isfinite(static["solve_time_s"])
-    table = suite.summary_table(records, ("static",))
-    assert "| all | static | 2 |" in table
+    records = suite.run_suite(scenarios, progress=False)
+    for mode, measured in MEASURED.items():
+        attempted = [r for r in records if r[mode]["status"] != "skipped"]
+        verified = [r for r in attempted if r[mode]["verified"]]
+        # Measured on this machine (seed 0): see MEASURED.
+        assert len(verified) >= measured, json.dumps(records, indent=1)
+        for record in verified:
+            entry = record[mode]
+            assert entry["failed"] == []
+            assert entry["worst_penetration"] <= 0.005
+            assert math.isfinite(entry["solve_time_s"])
+    table = suite.summary_table(records, ("static", "robust"))
+    assert f"| all | static | {len(scenarios)} |" in table
     out = tmp_path / "suite.json"
     suite.write_json_atomic(out, {"records": records})
     assert json.loads(out.read_text())["records"] == records
     assert list(tmp_path.iterdir()) == [out]
 
 
-#: Verified static postures of the runner subset, measured.
-MEASURED_STATIC = 2
+#: Verified postures of the seeded subset per mode, measured (seed 0).
+#: The misses: talos_feet_hand_001 (crossed legs, thighs 7 mm apart on the
+#: meshes at the witness: closer than the polytopes' excess allows) and
+#: g1_knees_hands_004 robust.
+MEASURED = {"static": 14, "robust": 11}
