@@ -1067,12 +1067,14 @@ def environment_candidates(
         robot: The robot.
         targets: Contact targets.
         environment: The obstacles.
-        bodies: The collision bodies (default: capsules).
+        bodies: The collision bodies (default:
+            :data:`DEFAULT_COLLISION_GEOMETRY`).
 
     Returns:
         Index pairs into ``bodies`` and ``environment.obstacles``.
     """
-    bodies = body_set(robot, "capsules") if bodies is None else bodies
+    if bodies is None:
+        bodies = body_set(robot, DEFAULT_COLLISION_GEOMETRY)
     model = robot.model
     exempt: set[tuple[int, int]] = set()
     for target in targets:
