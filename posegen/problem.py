@@ -167,10 +167,11 @@ CONTACT_NEIGHBOURHOOD: float = 0.15
 
 #: Default collision bodies of the NLP (see :mod:`posegen.bodies`).
 #: Chosen by measurement on the witness suite (30 scenarios, seed 1, 2
-#: cores): polytopes solved and verified 30/30 static and 24/24 robust
-#: postures (median IPOPT time 0.32 s / 0.43 s); capsules 22/30 and 18/24
-#: (0.12 s / 0.31 s), failing where their 20-60 mm excess over flat link
-#: faces (talos shin, thigh, pelvis) made witness postures infeasible.
+#: cores, all fixes of this version): polytopes solved and verified 30/30
+#: static and 25/25 robust postures (median IPOPT time 0.27 s / 0.36 s);
+#: capsules 24/30 and 19/25 (0.11 s / 0.16 s), failing where their
+#: 20-60 mm excess over flat link faces (talos shin, thigh, pelvis) made
+#: witness postures infeasible.
 DEFAULT_COLLISION_GEOMETRY: CollisionGeometry = "polytopes"
 
 #: How much closer than at the reference posture a pair of capsules that
