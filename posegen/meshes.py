@@ -25,6 +25,21 @@ from robots import RobotModel, check_collisions
 from .environment import Environment, HalfSpace, Obstacle
 
 
+def geometry_placements(robot: RobotModel, q: npt.ArrayLike) -> list[pin.SE3]:
+    """World placement of each collision geometry object at ``q``."""
+    model = robot.model
+    geometry_model = robot.collision_model
+    geometry_data = pin.GeometryData(geometry_model)
+    pin.updateGeometryPlacements(
+        model,
+        model.createData(),
+        geometry_model,
+        geometry_data,
+        np.asarray(q, float),
+    )
+    return [pin.SE3(placement) for placement in geometry_data.oMg]
+
+
 def hull_world_points(
     robot: RobotModel, q: npt.ArrayLike
 ) -> list[tuple[int, np.ndarray]]:
@@ -40,18 +55,13 @@ def hull_world_points(
         the shape's centre for curved primitives (spheres, capsules,
         cylinders).
     """
-    model = robot.model
-    data = model.createData()
-    geometry_model = robot.collision_model
-    geometry_data = pin.GeometryData(geometry_model)
-    pin.updateGeometryPlacements(
-        model, data, geometry_model, geometry_data, np.asarray(q, float)
-    )
+    placements = geometry_placements(robot, q)
     out = []
-    for k, geometry_object in enumerate(geometry_model.geometryObjects):
+    objects = robot.collision_model.geometryObjects
+    for k, geometry_object in enumerate(objects):
         local = _geometry_vertices(robot.hulls[k])
         local = np.zeros((1, 3)) if local is None else local
-        placement = geometry_data.oMg[k]
+        placement = placements[k]
         world = local @ placement.rotation.T + placement.translation
         out.append((int(geometry_object.parentJoint), world))
     return out
@@ -222,17 +232,11 @@ def geometry_obstacle_distances(
         Negative where a hull penetrates an obstacle (minus the depth);
         see :func:`obstacle_distance`.
     """
-    model = robot.model
-    data = model.createData()
-    geometry_model = robot.collision_model
-    geometry_data = pin.GeometryData(geometry_model)
-    pin.updateGeometryPlacements(
-        model, data, geometry_model, geometry_data, np.asarray(q, float)
-    )
+    placements = geometry_placements(robot, q)
     out = np.zeros((len(robot.hulls), len(environment)))
     for i, hull in enumerate(robot.hulls):
         for j, obstacle in enumerate(environment):
-            out[i, j] = obstacle_distance(hull, geometry_data.oMg[i], obstacle)
+            out[i, j] = obstacle_distance(hull, placements[i], obstacle)
     return out
 
 
