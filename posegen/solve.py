@@ -110,26 +110,27 @@ class PostureSolution:
     accepted_by: str = "status"
 
 
+def _ipopt(
+    name: str, nlp: dict[str, ca.SX], options: Mapping[str, Any]
+) -> ca.Function:
+    """An IPOPT ``nlpsol`` (exact Hessian) that reports, never raises."""
+    return ca.nlpsol(
+        name,
+        "ipopt",
+        nlp,
+        {"ipopt": dict(options), "print_time": False, "error_on_fail": False},
+    )
+
+
 def _solver(problem: PostureProblem, options: dict[str, Any]) -> ca.Function:
     """Create (or reuse) the ``nlpsol`` of a problem."""
     key = "solver" + repr(sorted(options.items()))
     solver = problem._functions.get(key)
     if solver is None:
         nlp = {"x": problem.x, "f": problem.cost, "g": problem.constraints}
-        solver = ca.nlpsol(
-            "posture",
-            "ipopt",
-            nlp,
-            {"ipopt": options, "print_time": False, "error_on_fail": False},
-        )
+        solver = _ipopt("posture", nlp, options)
         problem._functions[key] = solver
     return solver
-
-
-def worst_group(violations: Mapping[str, float], tol: float) -> str | None:
-    """Group with the largest violation above ``tol`` (None if none)."""
-    name, value = max(violations.items(), key=lambda item: item[1])
-    return name if value > tol else None
 
 
 def solve_posture(
@@ -222,7 +223,7 @@ def solve_posture(
         assert error is not None
         if diagnose:
             error = _with_relaxation(
-                error, error.problem or problem_start, None, None, options
+                error, error.problem or problem_start, options
             )
         raise error
     if current is not problem:
@@ -343,12 +344,7 @@ def _phase_one(problem: PostureProblem, options: dict[str, Any]) -> np.ndarray:
             "f": problem.cost,
             "g": problem.constraints[rows.tolist()],
         }
-        solver = ca.nlpsol(
-            "phase_one",
-            "ipopt",
-            nlp,
-            {"ipopt": options, "print_time": False, "error_on_fail": False},
-        )
+        solver = _ipopt("phase_one", nlp, options)
         problem._functions[key] = solver
     x0 = problem.initial_guess()
     lbx = np.array(problem.lbx)
@@ -454,13 +450,14 @@ def _check_meshes(
 def _with_relaxation(
     error: PostureSolveError,
     problem: PostureProblem,
-    q0: npt.ArrayLike | None,
-    x_previous: np.ndarray | None,
     options: dict[str, Any],
 ) -> PostureSolveError:
-    """The same error with the elastic re-solve's relaxation attached."""
+    """The error, with the relaxation of an elastic re-solve attached.
+
+    The elastic problem starts from the reference posture.
+    """
     try:
-        relaxation = relax_groups(problem, q0, x_previous, options)
+        relaxation = relax_groups(problem, options=options)
     except Exception as exn:  # diagnosis must never hide the real error
         logger.warning("elastic re-solve failed: %s", exn)
         return error
@@ -529,15 +526,8 @@ def relax_groups(
         "f": problem.cost + penalty * ca.sum1(slack),
         "g": rows,
     }
-    solver = ca.nlpsol(
-        "elastic",
-        "ipopt",
-        nlp,
-        {
-            "ipopt": {**DEFAULT_IPOPT_OPTIONS, **(options or {})},
-            "print_time": False,
-            "error_on_fail": False,
-        },
+    solver = _ipopt(
+        "elastic", nlp, {**DEFAULT_IPOPT_OPTIONS, **(options or {})}
     )
     x0 = problem.initial_guess(q0, x_previous)
     excess = problem.excess(x0)
