@@ -828,26 +828,28 @@ class SymbolicKinematics:
 _CACHE: dict[int, SymbolicKinematics] = {}
 
 
-def velocity_names(model: pin.Model) -> list[str]:
-    """Joint name of each velocity row (``name[k]`` for multi-DoF joints)."""
-    names = [""] * model.nv
+def _row_names(model: pin.Model, velocity: bool) -> list[str]:
+    """Joint name of each velocity (or configuration) row."""
+    names = [""] * (model.nv if velocity else model.nq)
     for j in range(1, model.njoints):
         joint = model.joints[j]
-        for k in range(joint.nv):
-            suffix = f"[{k}]" if joint.nv > 1 else ""
-            names[joint.idx_v + k] = model.names[j] + suffix
+        start, size = (
+            (joint.idx_v, joint.nv) if velocity else (joint.idx_q, joint.nq)
+        )
+        for k in range(size):
+            suffix = f"[{k}]" if size > 1 else ""
+            names[start + k] = model.names[j] + suffix
     return names
+
+
+def velocity_names(model: pin.Model) -> list[str]:
+    """Joint name of each velocity row (``name[k]`` for multi-DoF joints)."""
+    return _row_names(model, velocity=True)
 
 
 def configuration_names(model: pin.Model) -> list[str]:
     """Joint name of each configuration entry (``name[k]`` for multi)."""
-    names = [""] * model.nq
-    for j in range(1, model.njoints):
-        joint = model.joints[j]
-        for k in range(joint.nq):
-            suffix = f"[{k}]" if joint.nq > 1 else ""
-            names[joint.idx_q + k] = model.names[j] + suffix
-    return names
+    return _row_names(model, velocity=False)
 
 
 def _fingerprint(model: pin.Model) -> tuple[str, int, int, int, int]:
