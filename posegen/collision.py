@@ -417,9 +417,9 @@ def capsule_ground_clearances_sx(
     Raises:
         InvalidInputError: If the capsule is malformed.
     """
-    a_w, b_w = capsule_segment_sx(kin, capsule)
-    offset = capsule.radius + ground_height
-    return ca.vertcat(a_w[2] - offset, b_w[2] - offset)
+    return capsule_halfspace_clearances_sx(
+        kin, capsule, (0.0, 0.0, 1.0), ground_height
+    )
 
 
 def capsule_ground_distance_sx(
