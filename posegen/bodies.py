@@ -56,6 +56,8 @@ from .distances import (
     capsule_obstacle_distance,
     capsule_pair_distances,
     capsule_world_segments,
+    coal_signed_distance,
+    coal_transform,
     environment_distances,
 )
 from .environment import Bar, Box, HalfSpace, Obstacle
@@ -90,30 +92,6 @@ def _obstacle_generators(obstacle: Obstacle) -> tuple[np.ndarray, float]:
     if isinstance(obstacle, Bar):
         return np.array([obstacle.a, obstacle.b]), obstacle.radius
     raise InvalidInputError("obstacle", obstacle, "expected a box or a bar")
-
-
-def _coal_transform(placement: pin.SE3) -> coal.Transform3s:
-    return coal.Transform3s(placement.rotation, placement.translation)
-
-
-def _signed_distance(
-    shape1: Any,
-    transform1: coal.Transform3s,
-    shape2: Any,
-    transform2: coal.Transform3s,
-) -> tuple[float, np.ndarray, np.ndarray]:
-    """The coal signed distance and nearest points (world) [m]."""
-    request = coal.DistanceRequest()
-    request.enable_signed_distance = True
-    result = coal.DistanceResult()
-    distance = coal.distance(
-        shape1, transform1, shape2, transform2, request, result
-    )
-    return (
-        float(distance),
-        np.array(result.getNearestPoint1(), dtype=float),
-        np.array(result.getNearestPoint2(), dtype=float),
-    )
 
 
 class BodySet:
@@ -356,14 +334,14 @@ class PolytopeSet(BodySet):
         data = model.createData()
         pin.forwardKinematics(model, data, np.asarray(q, dtype=float))
         return [
-            _coal_transform(data.oMi[self.parent_joint(k)])
+            coal_transform(data.oMi[self.parent_joint(k)])
             for k in range(len(self.bodies))
         ]
 
     def self_distances(self, world, pairs):  # noqa: D102
         return np.array(
             [
-                _signed_distance(
+                coal_signed_distance(
                     self._convex[a], world[a], self._convex[b], world[b]
                 )[0]
                 for a, b in pairs
@@ -380,11 +358,11 @@ class PolytopeSet(BodySet):
                 out[row] = float(obstacle.signed_distance(v).min())
             else:
                 shape, placement = obstacle.coal_geometry()
-                out[row] = _signed_distance(
+                out[row] = coal_signed_distance(
                     self._convex[k],
                     world[k],
                     shape,
-                    _coal_transform(placement),
+                    coal_transform(placement),
                 )[0]
         return out
 
@@ -396,7 +374,7 @@ class PolytopeSet(BodySet):
         )
 
     def self_closest(self, world, a, b):  # noqa: D102
-        _, p1, p2 = _signed_distance(
+        _, p1, p2 = coal_signed_distance(
             self._convex[a], world[a], self._convex[b], world[b]
         )
         return p1, p2
@@ -408,8 +386,8 @@ class PolytopeSet(BodySet):
             height = float(obstacle.signed_distance(v[i : i + 1])[0])
             return v[i], v[i] - height * obstacle.normal
         shape, placement = obstacle.coal_geometry()
-        _, p1, p2 = _signed_distance(
-            self._convex[k], world[k], shape, _coal_transform(placement)
+        _, p1, p2 = coal_signed_distance(
+            self._convex[k], world[k], shape, coal_transform(placement)
         )
         return p1, p2
 

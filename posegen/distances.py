@@ -12,6 +12,7 @@ capsule-box and capsule-capsule distances.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import coal
 import numpy as np
@@ -136,6 +137,38 @@ def _coal_capsule(a: np.ndarray, b: np.ndarray, radius: float):
     )
 
 
+def coal_transform(placement: pin.SE3) -> coal.Transform3s:
+    """The coal transform of a Pinocchio placement."""
+    return coal.Transform3s(placement.rotation, placement.translation)
+
+
+def coal_signed_distance(
+    shape1: Any,
+    transform1: coal.Transform3s,
+    shape2: Any,
+    transform2: coal.Transform3s,
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """Signed distance [m] of two coal shapes and their nearest points.
+
+    Negative when they penetrate (EPA depth).
+
+    Returns:
+        The distance and the nearest points (3,) [m] on each shape, in the
+        world frame.
+    """
+    request = coal.DistanceRequest()
+    request.enable_signed_distance = True
+    result = coal.DistanceResult()
+    distance = coal.distance(
+        shape1, transform1, shape2, transform2, request, result
+    )
+    return (
+        float(distance),
+        np.array(result.getNearestPoint1(), dtype=float),
+        np.array(result.getNearestPoint2(), dtype=float),
+    )
+
+
 def capsule_obstacle_distance(
     a: np.ndarray, b: np.ndarray, radius: float, obstacle: Obstacle
 ) -> tuple[float, np.ndarray, np.ndarray]:
@@ -156,21 +189,8 @@ def capsule_obstacle_distance(
         return float(heights[k] - radius), on_capsule, on_obstacle
     geometry, transform = _coal_capsule(a, b, radius)
     shape, placement = obstacle.coal_geometry()
-    request = coal.DistanceRequest()
-    request.enable_signed_distance = True
-    result = coal.DistanceResult()
-    distance = coal.distance(
-        geometry,
-        transform,
-        shape,
-        coal.Transform3s(placement.rotation, placement.translation),
-        request,
-        result,
-    )
-    return (
-        float(distance),
-        np.array(result.getNearestPoint1(), dtype=float),
-        np.array(result.getNearestPoint2(), dtype=float),
+    return coal_signed_distance(
+        geometry, transform, shape, coal_transform(placement)
     )
 
 

@@ -22,6 +22,7 @@ import pinocchio as pin
 
 from robots import RobotModel, check_collisions
 
+from .distances import coal_signed_distance, coal_transform
 from .environment import Environment, HalfSpace, Obstacle
 
 
@@ -171,23 +172,12 @@ def coal_distance(
     Returns:
         coal's signed distance (GJK, then EPA when penetrating).
     """
-    request = coal.DistanceRequest()
-    request.enable_signed_distance = True
-    result = coal.DistanceResult()
-    return float(
-        coal.distance(
-            first,
-            coal.Transform3s(
-                first_placement.rotation, first_placement.translation
-            ),
-            second,
-            coal.Transform3s(
-                second_placement.rotation, second_placement.translation
-            ),
-            request,
-            result,
-        )
-    )
+    return coal_signed_distance(
+        first,
+        coal_transform(first_placement),
+        second,
+        coal_transform(second_placement),
+    )[0]
 
 
 def obstacle_distance(
