@@ -36,7 +36,7 @@ the closest points (to initialise the planes).
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -85,13 +85,32 @@ class Rows:
     labels: tuple[str, ...]
 
 
-def _obstacle_generators(obstacle: Obstacle) -> tuple[np.ndarray, float]:
-    """Points and radius whose Minkowski sum is a box or bar obstacle."""
+def _obstacle_generators(
+    obstacle: Obstacle, symbols: Mapping[str, ca.SX] | None = None
+) -> tuple[Any, Any]:
+    """Points and radius whose Minkowski sum is a box or bar obstacle.
+
+    With ``symbols`` (the obstacle's NLP parameters, see
+    :meth:`posegen.blocks.BuildContext.obstacle`), the symbols.
+    """
     if isinstance(obstacle, Box):
+        if symbols is not None:
+            return symbols["vertices"], 0.0
         return obstacle.vertices, 0.0
     if isinstance(obstacle, Bar):
+        if symbols is not None:
+            return symbols["ends"], symbols["radius"]
         return np.array([obstacle.a, obstacle.b]), obstacle.radius
     raise InvalidInputError("obstacle", obstacle, "expected a box or a bar")
+
+
+def _half_space(
+    obstacle: HalfSpace, symbols: Mapping[str, ca.SX] | None
+) -> tuple[Any, Any]:
+    """Normal and offset of a half-space (its NLP parameters if given)."""
+    if symbols is not None:
+        return symbols["normal"], symbols["offset"]
+    return ca.DM(np.asarray(obstacle.normal, dtype=float)), obstacle.offset
 
 
 class BodySet:
@@ -153,8 +172,19 @@ class BodySet:
         obstacle: Obstacle,
         margin: float,
         plane: ca.SX | None,
+        symbols: Mapping[str, ca.SX] | None = None,
     ) -> Rows:
-        """Rows keeping body ``k`` ``margin`` away from ``obstacle``."""
+        """Rows keeping body ``k`` ``margin`` away from ``obstacle``.
+
+        Args:
+            kin: Symbolic kinematics.
+            k: Body index.
+            obstacle: The obstacle.
+            margin: Minimum distance [m].
+            plane: Separating-plane variable (4, 1) for boxes and bars.
+            symbols: The obstacle's NLP parameters (default: its numbers
+                as constants).
+        """
         raise NotImplementedError
 
     def world(self, q: np.ndarray) -> Any:
@@ -204,18 +234,21 @@ class CapsuleSet(BodySet):
         expr = capsule_distance_sx(kin, self.bodies[a], self.bodies[b])
         return Rows(expr, np.array([margin]), (self.pair_label(a, b),))
 
-    def obstacle_rows(self, kin, k, obstacle, margin, plane):  # noqa: D102
+    def obstacle_rows(  # noqa: D102
+        self, kin, k, obstacle, margin, plane, symbols=None
+    ):
         where = f"{self.label(k)} / {obstacle.name}"
         capsule = self.bodies[k]
         if isinstance(obstacle, HalfSpace):
+            normal, offset = _half_space(obstacle, symbols)
             expr = capsule_halfspace_clearances_sx(
-                kin, capsule, obstacle.normal, obstacle.offset
+                kin, capsule, normal, offset
             )
             return Rows(
                 expr, np.full(2, margin), (f"{where} end a", f"{where} end b")
             )
         assert plane is not None
-        points, radius = _obstacle_generators(obstacle)
+        points, radius = _obstacle_generators(obstacle, symbols)
         expr = separating_plane_rows_sx(
             kin, capsule, points, radius, plane[:3], plane[3]
         )
@@ -308,18 +341,29 @@ class PolytopeSet(BodySet):
         )
         return Rows(expr, lower, labels)
 
-    def obstacle_rows(self, kin, k, obstacle, margin, plane):  # noqa: D102
+    def obstacle_rows(  # noqa: D102
+        self, kin, k, obstacle, margin, plane, symbols=None
+    ):
         v = self._vertices_sx(kin, k)
         n = v.shape[1]
         where = f"{self.label(k)} / {obstacle.name}"
         vertex_labels = tuple(f"{where} vertex {i}" for i in range(n))
         if isinstance(obstacle, HalfSpace):
-            expr = (ca.DM(obstacle.normal).T @ v - obstacle.offset).T
+            normal, offset = _half_space(obstacle, symbols)
+            expr = (normal.T @ v - offset).T
             return Rows(expr, np.full(n, margin), vertex_labels)
         assert plane is not None
         w, beta = plane[:3], plane[3]
-        points, radius = _obstacle_generators(obstacle)
-        side = [beta - ca.dot(w, ca.DM(c)) - radius for c in points]
+        points, radius = _obstacle_generators(obstacle, symbols)
+        generators = (
+            points
+            if isinstance(points, ca.SX)
+            else ca.DM(np.asarray(points, dtype=float))
+        )
+        side = [
+            beta - ca.dot(w, generators[i, :].T) - radius
+            for i in range(generators.shape[0])
+        ]
         expr = ca.vertcat((w.T @ v - beta).T, *side, 1.0 - ca.sumsqr(w))
         lower = np.concatenate([np.full(n, margin), np.zeros(len(side) + 1)])
         labels = (

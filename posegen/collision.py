@@ -451,11 +451,18 @@ def capsule_ground_distance_sx(
     return ca.fmin(clearances[0], clearances[1])
 
 
+def _column(value: npt.ArrayLike | ca.SX, size: int) -> ca.SX | ca.DM:
+    """A (size, 1) column: SX as given, numbers as DM."""
+    if isinstance(value, ca.SX):
+        return ca.reshape(value, size, 1)
+    return ca.DM(np.asarray(value, dtype=float).reshape(size))
+
+
 def capsule_halfspace_clearances_sx(
     kin: SymbolicKinematics,
     capsule: CapsuleLike,
-    normal: npt.ArrayLike,
-    offset: float,
+    normal: npt.ArrayLike | ca.SX,
+    offset: float | ca.SX,
 ) -> ca.SX:
     r"""Clearances of a capsule's two end spheres above a half-space.
 
@@ -470,23 +477,24 @@ def capsule_halfspace_clearances_sx(
     Args:
         kin: Symbolic kinematics of the robot.
         capsule: The capsule (see :class:`CapsuleLike`).
-        normal: Outward unit normal :math:`n` (3,) [-].
+        normal: Outward unit normal :math:`n` (3,) [-] (numbers or an
+            NLP parameter).
         offset: :math:`h` [m].
 
     Returns:
         ``(c_a, c_b)`` (2, 1) [m].
     """
     a_w, b_w = capsule_segment_sx(kin, capsule)
-    n = ca.DM(np.asarray(normal, dtype=float).reshape(3))
-    shift = capsule.radius + float(offset)
+    n = _column(normal, 3)
+    shift = capsule.radius + offset
     return ca.vertcat(ca.dot(n, a_w) - shift, ca.dot(n, b_w) - shift)
 
 
 def separating_plane_rows_sx(
     kin: SymbolicKinematics,
     capsule: CapsuleLike,
-    points: npt.ArrayLike,
-    point_radius: float,
+    points: npt.ArrayLike | ca.SX,
+    point_radius: float | ca.SX,
     w: ca.SX,
     beta: ca.SX,
 ) -> ca.SX:
@@ -510,7 +518,8 @@ def separating_plane_rows_sx(
     Args:
         kin: Symbolic kinematics of the robot.
         capsule: The capsule.
-        points: Obstacle generators :math:`v_k` (k, 3) [m].
+        points: Obstacle generators :math:`v_k` (k, 3) [m] (numbers or
+            an NLP parameter).
         point_radius: :math:`R` [m].
         w: Plane normal variable (3, 1).
         beta: Plane offset variable (1, 1) [m].
@@ -525,7 +534,12 @@ def separating_plane_rows_sx(
         ca.dot(w, a_w) - beta - capsule.radius,
         ca.dot(w, b_w) - beta - capsule.radius,
     ]
-    for v in np.atleast_2d(np.asarray(points, dtype=float)):
-        rows.append(beta - ca.dot(w, ca.DM(v)) - point_radius)
+    generators = (
+        points
+        if isinstance(points, ca.SX)
+        else ca.DM(np.atleast_2d(np.asarray(points, dtype=float)))
+    )
+    for k in range(generators.shape[0]):
+        rows.append(beta - ca.dot(w, generators[k, :].T) - point_radius)
     rows.append(1.0 - ca.sumsqr(w))
     return ca.vertcat(*rows)

@@ -50,6 +50,14 @@ RESIDUAL_STATUSES: frozenset[str] = frozenset(
     }
 )
 
+#: IPOPT options of the solves that start far from feasibility (the
+#: phase-one and elastic problems): IPOPT's own initial point and
+#: barrier.
+FAR_START_OPTIONS: Mapping[str, Any] = {
+    "warm_start_init_point": "no",
+    "mu_init": 0.1,
+}
+
 #: Contact error of the start posture [m] beyond which a phase-one solve
 #: (no collision or environment rows) provides the start.
 DEFAULT_PHASE_ONE_THRESHOLD: float = 0.05
@@ -62,7 +70,13 @@ DEFAULT_PENETRATION_TOL: float = 0.005
 #: NLP units: [m], [-] or fractions of the weight / effort).
 DEFAULT_FEASIBILITY_TOL: float = 1e-7
 
-#: IPOPT defaults used here (overridable per call).
+#: IPOPT defaults used here (overridable per call). The start point is
+#: taken as given (``warm_start_init_point``, bound pushes of 1e-6) with
+#: a small initial barrier: the reference posture or a previous posture
+#: is close to the solution, and one solver then serves cold and warm
+#: (primal-dual) starts. Measured on the four talos examples (static and
+#: robust, 2 cores): 14-42 iterations instead of 28-75 with IPOPT's
+#: defaults (mu_init 0.1, pushes 1e-2).
 DEFAULT_IPOPT_OPTIONS: Mapping[str, Any] = {
     "print_level": 0,
     "sb": "yes",
@@ -70,6 +84,10 @@ DEFAULT_IPOPT_OPTIONS: Mapping[str, Any] = {
     "constr_viol_tol": 1e-9,
     "max_iter": 500,
     "linear_solver": "mumps",
+    "warm_start_init_point": "yes",
+    "warm_start_bound_push": 1e-6,
+    "warm_start_mult_bound_push": 1e-6,
+    "mu_init": 1e-4,
 }
 
 
@@ -89,11 +107,19 @@ class PostureSolution:
         status: IPOPT ``return_status``.
         iterations: IPOPT iterations.
         time_s: Wall time of the solve [s] (solver creation excluded).
-        violations: Largest violation of each constraint group.
+        violations: Largest violation of each constraint group (the
+            residual of each block, NLP units).
         accepted_by: ``"status"`` (IPOPT reported success) or
             ``"residuals"`` (IPOPT ended with another status at a point
             whose residuals all verify: feasible, optimality not
             certified).
+        lam_g: Constraint multipliers (for a dual warm start).
+        lam_x: Bound multipliers.
+        build_time_s: Wall time of composing the problem [s] (solver
+            creation, when it happened in this call, is in
+            ``setup_time_s``).
+        setup_time_s: Wall time of creating IPOPT solvers in this call
+            [s] (0 when they were cached).
     """
 
     problem: PostureProblem
@@ -108,18 +134,49 @@ class PostureSolution:
     time_s: float
     violations: Mapping[str, float]
     accepted_by: str = "status"
+    lam_g: np.ndarray | None = None
+    lam_x: np.ndarray | None = None
+    build_time_s: float = 0.0
+    setup_time_s: float = 0.0
+
+    @property
+    def cost_terms(self) -> dict[str, float]:
+        """Value of each cost block at the solution."""
+        return self.problem.cost_breakdown(self.x)
+
+    def active_constraints(self, tol: float = 1e-6) -> list[tuple[str, str]]:
+        """``(group, label)`` of the rows and bounds active here."""
+        return self.problem.active_constraints(self.x, tol)
+
+
+#: Time spent creating IPOPT solvers [s], summed (see
+#: :attr:`PostureSolution.setup_time_s`).
+_SETUP_CLOCK: list[float] = [0.0]
 
 
 def _ipopt(
     name: str, nlp: dict[str, ca.SX], options: Mapping[str, Any]
 ) -> ca.Function:
     """An IPOPT ``nlpsol`` (exact Hessian) that reports, never raises."""
-    return ca.nlpsol(
+    start = time.perf_counter()
+    solver = ca.nlpsol(
         name,
         "ipopt",
         nlp,
         {"ipopt": dict(options), "print_time": False, "error_on_fail": False},
     )
+    _SETUP_CLOCK[0] += time.perf_counter() - start
+    return solver
+
+
+def _nlp(problem: PostureProblem) -> dict[str, ca.SX]:
+    """The problem's NLP dictionary for ``nlpsol``."""
+    return {
+        "x": problem.x,
+        "p": problem.p,
+        "f": problem.cost,
+        "g": problem.constraints,
+    }
 
 
 def _solver(problem: PostureProblem, options: dict[str, Any]) -> ca.Function:
@@ -127,8 +184,7 @@ def _solver(problem: PostureProblem, options: dict[str, Any]) -> ca.Function:
     key = "solver" + repr(sorted(options.items()))
     solver = problem._functions.get(key)
     if solver is None:
-        nlp = {"x": problem.x, "f": problem.cost, "g": problem.constraints}
-        solver = _ipopt("posture", nlp, options)
+        solver = _ipopt("posture", _nlp(problem), options)
         problem._functions[key] = solver
     return solver
 
@@ -143,6 +199,7 @@ def solve_posture(
     penetration_tol: float = DEFAULT_PENETRATION_TOL,
     diagnose: bool = True,
     phase_one_threshold: float = DEFAULT_PHASE_ONE_THRESHOLD,
+    warm_start: PostureSolution | None = None,
     **ipopt_options: Any,
 ) -> PostureSolution:
     """Solve the posture NLP.
@@ -151,6 +208,12 @@ def solve_posture(
         problem: From :func:`~posegen.problem.build_posture_problem`.
         q0: Warm-start configuration (nq,); default the problem's
             (shifted) reference posture.
+        warm_start: A previous solution (e.g. of the same problem with
+            other parameter values, :meth:`~posegen.problem.
+            PostureProblem.with_parameters`): its configuration, forces
+            and separating planes start the solve, and, when the NLP
+            structure is the same, its multipliers too (IPOPT's
+            ``warm_start_init_point``). Overrides ``q0``.
         feasibility_tol: Largest accepted constraint violation at the
             returned point, in the NLP's scaled units.
         max_collision_rounds: Rounds of the active set: after a solve,
@@ -186,7 +249,21 @@ def solve_posture(
             ``penetration_tol``.
     """
     options = {**DEFAULT_IPOPT_OPTIONS, **ipopt_options}
-    problem_start = problem._functions.get("extended", problem)
+    setup_before = _SETUP_CLOCK[0]
+    extended = problem._functions.get("extended")
+    problem_start = problem if extended is None else extended.adopt(problem)
+    if warm_start is not None:
+        return _solve_warm(
+            problem,
+            problem_start,
+            warm_start,
+            options,
+            feasibility_tol,
+            max_collision_rounds,
+            mesh_check,
+            penetration_tol,
+            setup_before,
+        )
     # Starts, in order: the given q0; else the reference posture, then the
     # phase-one posture (no collision or environment rows) as a retry, or
     # the phase-one posture alone when the reference misses the contacts.
@@ -226,12 +303,53 @@ def solve_posture(
                 error, error.problem or problem_start, options
             )
         raise error
-    if current is not problem:
+    if current is not problem_start:
         # Keep the enlarged problem for later solves of the same scenario.
         problem._functions["extended"] = current
     if mesh_check:
         _check_meshes(current, solution, solution.iterations, penetration_tol)
-    return solution
+    return replace(
+        solution,
+        build_time_s=problem.build_time_s,
+        setup_time_s=_SETUP_CLOCK[0] - setup_before,
+    )
+
+
+def _solve_warm(
+    problem: PostureProblem,
+    start: PostureProblem,
+    warm: PostureSolution,
+    options: dict[str, Any],
+    feasibility_tol: float,
+    max_collision_rounds: int,
+    mesh_check: bool,
+    penetration_tol: float,
+    setup_before: float,
+) -> PostureSolution:
+    """Solve from a previous solution (see :func:`solve_posture`)."""
+    same = warm.problem.structure == start.structure
+    x0 = start.initial_guess(warm.q, warm.x, previous=warm.problem)
+    multipliers = None
+    if same and warm.lam_g is not None and warm.lam_x is not None:
+        multipliers = (warm.lam_g, warm.lam_x)
+    solution, current = _solve_active_set(
+        start,
+        warm.q,
+        x0,
+        options,
+        feasibility_tol,
+        max_collision_rounds,
+        multipliers=multipliers,
+    )
+    if current is not start:
+        problem._functions["extended"] = current
+    if mesh_check:
+        _check_meshes(current, solution, solution.iterations, penetration_tol)
+    return replace(
+        solution,
+        build_time_s=problem.build_time_s,
+        setup_time_s=_SETUP_CLOCK[0] - setup_before,
+    )
 
 
 def _solve_active_set(
@@ -241,8 +359,14 @@ def _solve_active_set(
     options: dict[str, Any],
     feasibility_tol: float,
     max_collision_rounds: int,
+    *,
+    multipliers: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[PostureSolution, PostureProblem]:
     """Solve, add the close pairs, solve again (see :func:`solve_posture`).
+
+    ``x_previous`` is a decision vector of ``problem`` (or of a problem
+    whose variables are a prefix of its); ``multipliers`` (``lam_g``,
+    ``lam_x`` of ``problem``) warm-start the first round's duals.
 
     Returns:
         The solution (iterations and time summed over the rounds) and the
@@ -255,18 +379,27 @@ def _solve_active_set(
     elapsed = 0.0
     iterations = 0
     current = problem
+    previous: PostureProblem | None = None
     for _ in range(max_collision_rounds):
         try:
             solution = _solve_once(
-                current, q0, x_previous, options, feasibility_tol
+                current,
+                q0,
+                x_previous,
+                options,
+                feasibility_tol,
+                previous=previous,
+                multipliers=multipliers,
             )
         except PostureSolveError as exn:
             exn.problem = current
             raise
+        multipliers = None
         elapsed += solution.time_s
         iterations += solution.iterations
         q0 = solution.q
         x_previous = solution.x
+        previous = current
         close_self, close_env, worst = _close_pairs(
             current, solution.q, feasibility_tol
         )
@@ -329,6 +462,7 @@ def _phase_one(problem: PostureProblem, options: dict[str, Any]) -> np.ndarray:
         The decision vector reached (the start itself if IPOPT fails: the
         full solve then reports the failure).
     """
+    options = {**options, **FAR_START_OPTIONS}
     key = "phase one" + repr(sorted(options.items()))
     rows = np.concatenate(
         [
@@ -339,11 +473,8 @@ def _phase_one(problem: PostureProblem, options: dict[str, Any]) -> np.ndarray:
     ).astype(int)
     solver = problem._functions.get(key)
     if solver is None:
-        nlp = {
-            "x": problem.x,
-            "f": problem.cost,
-            "g": problem.constraints[rows.tolist()],
-        }
+        nlp = _nlp(problem)
+        nlp["g"] = problem.constraints[rows.tolist()]
         solver = _ipopt("phase_one", nlp, options)
         problem._functions[key] = solver
     x0 = problem.initial_guess()
@@ -353,7 +484,12 @@ def _phase_one(problem: PostureProblem, options: dict[str, Any]) -> np.ndarray:
     planes = slice(problem.n_base_variables, problem.nx)
     lbx[planes] = ubx[planes] = x0[planes]
     result = solver(
-        x0=x0, lbx=lbx, ubx=ubx, lbg=problem.lbg[rows], ubg=problem.ubg[rows]
+        x0=x0,
+        p=problem.p_value,
+        lbx=lbx,
+        ubx=ubx,
+        lbg=problem.lbg[rows],
+        ubg=problem.ubg[rows],
     )
     x = np.asarray(result["x"], dtype=float).reshape(-1)
     if not solver.stats().get("success", False):
@@ -523,11 +659,14 @@ def relax_groups(
     rows = ca.vertcat(*lower_rows, *upper_rows)
     nlp = {
         "x": ca.vertcat(problem.x, slack),
+        "p": problem.p,
         "f": problem.cost + penalty * ca.sum1(slack),
         "g": rows,
     }
     solver = _ipopt(
-        "elastic", nlp, {**DEFAULT_IPOPT_OPTIONS, **(options or {})}
+        "elastic",
+        nlp,
+        {**DEFAULT_IPOPT_OPTIONS, **(options or {}), **FAR_START_OPTIONS},
     )
     x0 = problem.initial_guess(q0, x_previous)
     excess = problem.excess(x0)
@@ -537,6 +676,7 @@ def relax_groups(
             s0[index[name]] = max(s0[index[name]], excess[start:stop].max())
     result = solver(
         x0=np.concatenate([x0, s0 + 1e-3]),
+        p=problem.p_value,
         lbx=np.concatenate([problem.lbx, np.zeros(len(names))]),
         ubx=np.concatenate([problem.ubx, np.full(len(names), np.inf)]),
         lbg=0.0,
@@ -565,17 +705,30 @@ def _solve_once(
     x_previous: np.ndarray | None,
     options: dict[str, Any],
     feasibility_tol: float,
+    *,
+    previous: PostureProblem | None = None,
+    multipliers: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> PostureSolution:
-    """One IPOPT solve, checked (see :func:`solve_posture`)."""
+    """One IPOPT solve, checked (see :func:`solve_posture`).
+
+    ``multipliers`` start the duals (IPOPT's ``warm_start_init_point``
+    is on by default, see :data:`DEFAULT_IPOPT_OPTIONS`; without them the
+    duals start at 0).
+    """
+    arguments: dict[str, Any] = {}
+    if multipliers is not None:
+        arguments = {"lam_g0": multipliers[0], "lam_x0": multipliers[1]}
     solver = _solver(problem, options)
-    x0 = problem.initial_guess(q0, x_previous)
+    x0 = problem.initial_guess(q0, x_previous, previous)
     start = time.perf_counter()
     result = solver(
         x0=x0,
+        p=problem.p_value,
         lbx=problem.lbx,
         ubx=problem.ubx,
         lbg=problem.lbg,
         ubg=problem.ubg,
+        **arguments,
     )
     elapsed = time.perf_counter() - start
     stats = solver.stats()
@@ -608,7 +761,9 @@ def _solve_once(
             feasibility_tol,
         )
     q, forces, force_sets = problem.unpack(x)
-    for array in (x, q, forces, force_sets):
+    lam_g = np.asarray(result["lam_g"], dtype=float).reshape(-1)
+    lam_x = np.asarray(result["lam_x"], dtype=float).reshape(-1)
+    for array in (x, q, forces, force_sets, lam_g, lam_x):
         array.setflags(write=False)
     logger.debug(
         "posture solved: %d iterations, %.1f ms", iterations, 1e3 * elapsed
@@ -626,4 +781,6 @@ def _solve_once(
         time_s=elapsed,
         violations=violations,
         accepted_by=accepted_by,
+        lam_g=lam_g,
+        lam_x=lam_x,
     )

@@ -121,11 +121,15 @@ def test_sunk_feet_fail_contact_and_floor(solution):
     assert verification["joint limits"].ok
 
 
+def _with_data(problem, **changes):
+    """The problem with changed data (the NLP is not rebuilt)."""
+    return dataclasses.replace(
+        problem, data=dataclasses.replace(problem.data, **changes)
+    )
+
+
 def test_floor_from_problem_environment(solution):
-    fields = {f.name for f in dataclasses.fields(solution.problem)}
-    if "environment" not in fields:
-        pytest.skip("PostureProblem has no environment field yet")
-    problem = dataclasses.replace(solution.problem, environment=FLOOR)
+    problem = _with_data(solution.problem, environment=FLOOR)
     q = np.array(solution.q)
     q[2] -= 0.02
     sunk = dataclasses.replace(_with_q(solution, q), problem=problem)
@@ -193,9 +197,7 @@ def test_rotated_fixed_contact(solution):
     first = problem.targets[0]
     rotation = pin.SE3(pin.utils.rotate("x", 1e-3), np.zeros(3))
     rotated = dataclasses.replace(first, placement=first.placement * rotation)
-    moved = dataclasses.replace(
-        problem, targets=(rotated, *problem.targets[1:])
-    )
+    moved = _with_data(problem, targets=(rotated, *problem.targets[1:]))
     verification = verify_posture(dataclasses.replace(solution, problem=moved))
     check = verification["contact orientation"]
     assert not check.ok
@@ -231,9 +233,7 @@ def test_normal_target_ignores_yaw(solution):
     normal = _yawed_normal_target(problem.targets[0], 0.3, "normal")
     assert target_kind(normal) == "normal"
     for target, ok in ((fixed, False), (normal, True)):
-        moved = dataclasses.replace(
-            problem, targets=(target, *problem.targets[1:])
-        )
+        moved = _with_data(problem, targets=(target, *problem.targets[1:]))
         verification = verify_posture(
             dataclasses.replace(solution, problem=moved)
         )
@@ -252,9 +252,7 @@ def test_normal_target_ignores_yaw(solution):
         0.0,
         "normal",
     )
-    moved = dataclasses.replace(
-        problem, targets=(lowered, *problem.targets[1:])
-    )
+    moved = _with_data(problem, targets=(lowered, *problem.targets[1:]))
     check = verify_posture(dataclasses.replace(solution, problem=moved))[
         "contact position"
     ]

@@ -1,0 +1,42 @@
+"""Constraint blocks of a posture problem (see :mod:`posegen.blocks`).
+
+One module per constraint; each block is a frozen dataclass whose
+:meth:`~posegen.blocks.Constraint.rows` returns ``lower <= expr <=
+upper`` rows under its group name. :func:`posegen.problem.
+build_posture_problem` composes the default list; any list can be
+composed with :func:`posegen.problem.compose_problem`.
+"""
+
+from ..blocks import Constraint, ExpressionConstraint
+from .collision import (
+    EnvironmentCollision,
+    SelfCollision,
+    environment_collision,
+    self_collision,
+)
+from .com_region import ComInRegion
+from .configuration import UnitQuaternion
+from .contact import ContactPlacement
+from .equilibrium import StaticEquilibrium, TorqueLimits
+from .frame import FramePosition
+from .friction import FrictionCones
+from .joint_limits import JointLimits
+from .robust import RobustEquilibrium
+
+__all__ = [
+    "ComInRegion",
+    "Constraint",
+    "ContactPlacement",
+    "EnvironmentCollision",
+    "ExpressionConstraint",
+    "FramePosition",
+    "FrictionCones",
+    "JointLimits",
+    "RobustEquilibrium",
+    "SelfCollision",
+    "StaticEquilibrium",
+    "TorqueLimits",
+    "UnitQuaternion",
+    "environment_collision",
+    "self_collision",
+]

@@ -1,0 +1,581 @@
+r"""Collision blocks: self-collision and environment collision.
+
+Bodies are the conservative shapes of :mod:`posegen.bodies` (outer
+polytopes by default, or capsules) standing for the links' meshes.
+
+``collision`` (:class:`SelfCollision`)
+    Every constrained pair of bodies at least :math:`\delta` apart:
+    capsules by their exact distance, polytopes by a separating plane
+    :math:`(w, \beta)` (four more variables per pair, see
+    :meth:`posegen.bodies.PolytopeSet.self_rows`).
+``environment`` (:class:`EnvironmentCollision`)
+    Every body at least ``margin`` from every obstacle of the
+    :class:`~posegen.environment.Environment`, except a contact link
+    (and the links just below it) from the obstacles that support its
+    contact. A half-space gives exact rows; a box or a bar a separating
+    plane. Obstacles are NLP parameters.
+
+Only pairs close at the reference posture are constrained at first
+(:func:`self_collision`, :func:`environment_collision`); the others are
+*candidates*, checked at the solution and added by
+:func:`posegen.solve.solve_posture` when needed.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from robots import RobotModel
+
+from ..blocks import BuildContext, Constraint, Rows
+from ..bodies import COLLISION_GEOMETRIES, BodySet, CollisionGeometry, body_set
+from ..environment import (
+    Bar,
+    Box,
+    Environment,
+    HalfSpace,
+    Obstacle,
+    supporting_obstacles,
+)
+from ..exceptions import InvalidInputError
+
+if TYPE_CHECKING:
+    from ..contacts import ContactTarget
+    from ..problem import PostureProblem
+
+logger = logging.getLogger(__name__)
+
+#: Default minimum distance between capsules [m].
+DEFAULT_COLLISION_MARGIN: float = 0.01
+
+#: Default activation distance of capsule pairs [m]: only pairs closer
+#: than this at the reference posture enter the NLP at first; the others
+#: are checked at the solution and added if needed (see
+#: :func:`posegen.solve.solve_posture`).
+DEFAULT_COLLISION_ACTIVATION: float = 0.04
+
+#: Default activation distance of capsule-obstacle pairs [m] (see
+#: :data:`DEFAULT_COLLISION_ACTIVATION`).
+DEFAULT_ENVIRONMENT_ACTIVATION: float = 0.1
+
+#: Pairs closer than the margin plus this at the reference posture [m]
+#: are relaxed (see :func:`select_self_pairs`).
+RELAXED_BAND: float = 0.002
+
+#: Polytope pairs closer than this at the reference posture [m] are not
+#: constrained (a separating plane would be active there); the mesh check
+#: of the returned posture still covers them.
+PLANE_RELAX_MIN: float = 0.004
+
+#: Smallest distance [m] a separating plane certifies (see
+#: :class:`SelfCollision`).
+PLANE_MIN_MARGIN: float = 1e-3
+
+#: Links below a contact link within this distance [m] of the contact
+#: (all of their hull at the reference posture), e.g. a gripper's
+#: fingers beyond its palm, share the contact link's exemption from the
+#: obstacles supporting the contact; farther ones (a foot below a knee
+#: contact) do not.
+CONTACT_NEIGHBOURHOOD: float = 0.15
+
+#: Default collision bodies of the NLP (see :mod:`posegen.bodies`).
+#: Chosen by measurement on the witness suite (30 scenarios, seed 1, 2
+#: cores, all fixes of this version): polytopes solved and verified 30/30
+#: static and 25/25 robust postures (median IPOPT time 0.27 s / 0.36 s);
+#: capsules 24/30 and 19/25 (0.11 s / 0.16 s), failing where their
+#: 20-60 mm excess over flat link faces (talos shin, thigh, pelvis) made
+#: witness postures infeasible.
+DEFAULT_COLLISION_GEOMETRY: CollisionGeometry = "polytopes"
+
+#: How much closer than at the reference posture a pair of capsules that
+#: already overlap there may get [m].
+RELAXED_SLACK: float = 0.01
+
+
+def _obstacle_centre(obstacle: Obstacle) -> np.ndarray:
+    """A point inside an obstacle [m]."""
+    if isinstance(obstacle, Box):
+        return np.array(obstacle.center)
+    if isinstance(obstacle, Bar):
+        return 0.5 * (obstacle.a + obstacle.b)
+    return np.array(obstacle.point) - obstacle.normal
+
+
+def _plane_lower(size: int) -> np.ndarray:
+    """Lower bounds of separating-plane variables (``w`` in [-1, 1])."""
+    bounds = np.full(size, -1.0)
+    bounds[3::4] = -np.inf
+    return bounds
+
+
+def initial_planes(
+    bodies: BodySet,
+    environment: Environment,
+    separating: Sequence[tuple[str, int, int]],
+    q: np.ndarray,
+) -> np.ndarray:
+    """Separating planes ``(w, beta)`` at ``q``, stacked (4 n,).
+
+    Each plane is normal to the segment between the two closest points
+    and passes through the second body's (or the obstacle's) closest
+    point; for overlapping bodies, the normal points from the second
+    body's centre to the first's.
+    """
+    if not separating:
+        return np.zeros(0)
+    world = bodies.world(q)
+    planes = []
+    for group, a, b in separating:
+        if group == "environment":
+            obstacle = environment.obstacles[b]
+            p1, p2 = bodies.obstacle_closest(world, a, obstacle)
+            centre2 = _obstacle_centre(obstacle)
+        else:
+            p1, p2 = bodies.self_closest(world, a, b)
+            centre2 = p2
+        w = p1 - p2
+        norm = float(np.linalg.norm(w))
+        if norm < 1e-6:  # touching or overlapping: any outward guess
+            w = p1 - centre2
+            norm = float(np.linalg.norm(w))
+        w = w / max(norm, 1e-12)
+        beta = (
+            float(w @ p2)
+            if group == "environment"
+            else float(w @ (0.5 * (p1 + p2)))
+        )
+        planes.append(np.append(w, beta))
+    return np.concatenate(planes)
+
+
+def _descendant_joints(model: pin.Model, root: int) -> set[int]:
+    """Joint ``root`` and every joint below it."""
+    joints = set()
+    for joint in range(1, model.njoints):
+        ancestor = joint
+        while ancestor > 0 and ancestor != root:
+            ancestor = model.parents[ancestor]
+        if ancestor == root:
+            joints.add(joint)
+    return joints
+
+
+def _contact_neighbourhood(
+    robot: RobotModel, target: ContactTarget, root: int
+) -> set[int]:
+    """The contact link's joint and the nearby joints below it.
+
+    A joint below ``root`` is included when every hull vertex of its
+    collision geometry, at the reference posture, lies within
+    :data:`CONTACT_NEIGHBOURHOOD` of the contact surface's origin.
+    """
+    from robots import surface_placement
+
+    from ..meshes import hull_world_points
+
+    q = robot.reference_posture()
+    origin = surface_placement(robot, target.surface, q).translation
+    hulls = hull_world_points(robot, q)
+    joints = {root}
+    for joint in _descendant_joints(robot.model, root) - {root}:
+        near = all(
+            np.linalg.norm(points - origin, axis=1).max()
+            <= CONTACT_NEIGHBOURHOOD
+            for parent, points in hulls
+            if parent == joint
+        )
+        if near:
+            joints.add(joint)
+    return joints
+
+
+def environment_candidates(
+    robot: RobotModel,
+    targets: Sequence[ContactTarget],
+    environment: Environment,
+    bodies: BodySet | None = None,
+) -> list[tuple[int, int]]:
+    """``(body, obstacle)`` pairs that must stay apart.
+
+    Every body avoids every obstacle, except that the bodies of a
+    contact link (the surface frame's parent joint and the joints below
+    it, e.g. the gripper fingers beyond a palm) may touch the obstacles
+    that support that contact (:func:`posegen.environment.
+    supporting_obstacles`). The returned posture's meshes are checked
+    against every obstacle anyway (:mod:`posegen.verify`).
+
+    Args:
+        robot: The robot.
+        targets: Contact targets.
+        environment: The obstacles.
+        bodies: The collision bodies (default:
+            :data:`DEFAULT_COLLISION_GEOMETRY`).
+
+    Returns:
+        Index pairs into ``bodies`` and ``environment.obstacles``.
+    """
+    if bodies is None:
+        bodies = body_set(robot, DEFAULT_COLLISION_GEOMETRY)
+    model = robot.model
+    exempt: set[tuple[int, int]] = set()
+    for target in targets:
+        supports = supporting_obstacles(
+            environment, target.world_points, target.normal
+        )
+        root = model.frames[model.getFrameId(target.surface.frame)].parentJoint
+        for joint in _contact_neighbourhood(robot, target, root):
+            exempt.update((joint, o) for o in supports)
+    return [
+        (k, o)
+        for k in range(len(bodies))
+        for o in range(len(environment))
+        if (bodies.parent_joint(k), o) not in exempt
+    ]
+
+
+def select_self_pairs(
+    bodies: BodySet,
+    q_reference: np.ndarray,
+    margin: float,
+    pairs: Sequence[tuple[int, int]] | None,
+    activation: float | None,
+) -> tuple[
+    list[tuple[int, int]],
+    list[tuple[int, int]],
+    list[tuple[int, int, float]],
+]:
+    """Body pairs to constrain, measured numerically at the reference.
+
+    Pairs on the same joint (constant distance) are skipped. Pairs closer
+    than ``margin`` at the reference posture (conservative bodies overlap
+    there although the real geometry does not: the robot's collision
+    pairs exclude hulls that touch at the reference), or within
+    :data:`RELAXED_BAND` of it, are *relaxed*: capsules may not get closer
+    than there less :data:`RELAXED_SLACK`; polytopes, which need a
+    separating plane, keep half the distance they have if it exceeds
+    :data:`PLANE_RELAX_MIN` and are otherwise left to the mesh check of
+    the result. No constraint is thus active at the reference posture.
+
+    Args:
+        bodies: The collision bodies.
+        q_reference: Reference configuration (nq,).
+        margin: Minimum distance [m].
+        pairs: Candidate pairs; default all of ``bodies.self_pairs()``.
+        activation: Only pairs closer than this at the reference [m] are
+            constrained (None: all kept pairs).
+
+    Returns:
+        Kept pairs (candidates), relaxed pairs, and the constrained pairs
+        with their minimum distances [m].
+    """
+    listed = bodies.self_pairs() if pairs is None else pairs
+    candidates = [
+        (a, b)
+        for a, b in listed
+        if bodies.parent_joint(a) != bodies.parent_joint(b)
+    ]
+    values = bodies.self_distances(bodies.world(q_reference), candidates)
+    limit = np.inf if activation is None else max(activation, margin)
+    # Pairs within RELAXED_BAND of the margin would be (nearly) active
+    # at the robot's own reference posture: relax them too.
+    near = margin + RELAXED_BAND
+    kept = [p for p, d in zip(candidates, values) if d >= near]
+    relaxed = [i for i, d in enumerate(values) if d < near]
+    constrained = [
+        (*candidates[i], margin)
+        for i, d in enumerate(values)
+        if near <= d < limit
+    ]
+    for i in relaxed:
+        bound = float(values[i]) - RELAXED_SLACK
+        if bodies.self_needs_plane():
+            if values[i] <= PLANE_RELAX_MIN:
+                continue  # left to the mesh check of the result
+            bound = 0.5 * float(values[i])
+        constrained.append((*candidates[i], bound))
+    logger.info(
+        "collision pairs (%s): %d kept (%d constrained at first), %d "
+        "relaxed (closer than %.3f m at the reference posture), %d on a "
+        "single joint skipped",
+        bodies.kind,
+        len(kept),
+        len(constrained),
+        len(relaxed),
+        margin,
+        len(listed) - len(candidates),
+    )
+    return kept, [candidates[i] for i in relaxed], constrained
+
+
+def _plane(ctx: BuildContext, group: str, a: int, b: int) -> ca.SX:
+    """A separating-plane variable ``(w, beta)``, ``w`` in [-1, 1]^3."""
+    return ctx.variable(
+        ("plane", group, a, b), 4, _plane_lower(4), -_plane_lower(4)
+    )
+
+
+@dataclass(frozen=True)
+class SelfCollision(Constraint):
+    """Pairs of the robot's bodies kept apart.
+
+    Attributes:
+        geometry: ``"polytopes"`` or ``"capsules"`` (:mod:`posegen.bodies`).
+        pairs: Constrained ``(a, b, minimum distance [m])`` body pairs.
+        candidates: Every pair that must stay ``margin`` apart
+            (constrained or only checked at the solution).
+        relaxed: Pairs closer than the margin at the reference posture
+            (kept no closer than there, see :func:`select_self_pairs`).
+        margin: Minimum distance of the candidates [m].
+        name: Group name.
+    """
+
+    geometry: str = DEFAULT_COLLISION_GEOMETRY
+    pairs: tuple[tuple[int, int, float], ...] = ()
+    candidates: tuple[tuple[int, int], ...] = ()
+    relaxed: tuple[tuple[int, int], ...] = ()
+    margin: float = DEFAULT_COLLISION_MARGIN
+    name: str = "collision"
+
+    def __post_init__(self) -> None:
+        _check_geometry(self.geometry)
+        _check_margin("collision_margin", self.margin)
+
+    def rows(self, ctx: BuildContext) -> list[Rows]:  # noqa: D102
+        bodies = body_set(ctx.robot, self.geometry)  # type: ignore[arg-type]
+        needs_plane = bodies.self_needs_plane()
+        rows = []
+        for a, b, margin in self.pairs:
+            plane = _plane(ctx, self.name, a, b) if needs_plane else None
+            body_rows = bodies.self_rows(
+                ctx.kin,
+                a,
+                b,
+                max(margin, PLANE_MIN_MARGIN) if needs_plane else margin,
+                plane,
+            )
+            rows.append(
+                Rows.make(
+                    self.name,
+                    body_rows.expr,
+                    body_rows.lower,
+                    np.inf,
+                    body_rows.labels,
+                )
+            )
+        return rows
+
+    def initial_values(  # noqa: D102
+        self, problem: PostureProblem, q: np.ndarray
+    ) -> np.ndarray:
+        bodies = body_set(problem.robot, self.geometry)  # type: ignore[arg-type]
+        if not bodies.self_needs_plane():
+            return np.zeros(0)
+        return initial_planes(
+            bodies,
+            problem.environment,
+            [(self.name, a, b) for a, b, _ in self.pairs],
+            q,
+        )
+
+    def with_pairs(self, pairs: Sequence[tuple[int, int]]) -> SelfCollision:
+        """The block with more pairs constrained at :attr:`margin`."""
+        present = {(a, b) for a, b, _ in self.pairs}
+        new = tuple(
+            (a, b, self.margin) for a, b in pairs if (a, b) not in present
+        )
+        return replace(self, pairs=self.pairs + new) if new else self
+
+
+@dataclass(frozen=True)
+class EnvironmentCollision(Constraint):
+    """The robot's bodies kept off the obstacles.
+
+    Attributes:
+        geometry: ``"polytopes"`` or ``"capsules"``.
+        pairs: Constrained ``(body, obstacle)`` index pairs.
+        candidates: Every pair that must stay apart (constrained or only
+            checked at the solution).
+        margin: Minimum body-obstacle distance [m].
+        name: Group name.
+    """
+
+    geometry: str = DEFAULT_COLLISION_GEOMETRY
+    pairs: tuple[tuple[int, int], ...] = ()
+    candidates: tuple[tuple[int, int], ...] = ()
+    margin: float = 0.0
+    name: str = "environment"
+
+    def __post_init__(self) -> None:
+        _check_geometry(self.geometry)
+        _check_margin("environment_margin", self.margin)
+
+    def rows(self, ctx: BuildContext) -> list[Rows]:  # noqa: D102
+        bodies = body_set(ctx.robot, self.geometry)  # type: ignore[arg-type]
+        obstacles = ctx.data.environment.obstacles
+        # A separating plane needs a positive margin: with 0, w = 0 would
+        # satisfy its rows whatever the bodies do.
+        plane_margin = max(self.margin, PLANE_MIN_MARGIN)
+        rows = []
+        for k, o in self.pairs:
+            obstacle = obstacles[o]
+            needs_plane = not isinstance(obstacle, HalfSpace)
+            body_rows = bodies.obstacle_rows(
+                ctx.kin,
+                k,
+                obstacle,
+                plane_margin if needs_plane else self.margin,
+                _plane(ctx, self.name, k, o) if needs_plane else None,
+                ctx.obstacle(o),
+            )
+            rows.append(
+                Rows.make(
+                    self.name,
+                    body_rows.expr,
+                    body_rows.lower,
+                    np.inf,
+                    body_rows.labels,
+                )
+            )
+        return rows
+
+    def plane_pairs(self, environment: Environment) -> list[tuple[int, int]]:
+        """The pairs with a separating plane, in variable order."""
+        return [
+            (k, o)
+            for k, o in self.pairs
+            if not isinstance(environment.obstacles[o], HalfSpace)
+        ]
+
+    def initial_values(  # noqa: D102
+        self, problem: PostureProblem, q: np.ndarray
+    ) -> np.ndarray:
+        bodies = body_set(problem.robot, self.geometry)  # type: ignore[arg-type]
+        return initial_planes(
+            bodies,
+            problem.environment,
+            [
+                ("environment", k, o)
+                for k, o in self.plane_pairs(problem.environment)
+            ],
+            q,
+        )
+
+    def with_pairs(
+        self, pairs: Sequence[tuple[int, int]]
+    ) -> EnvironmentCollision:
+        """The block with more pairs constrained."""
+        present = set(self.pairs)
+        new = tuple(p for p in pairs if p not in present)
+        return replace(self, pairs=self.pairs + new) if new else self
+
+
+def _check_geometry(geometry: str) -> None:
+    """Raise unless ``geometry`` is a known collision geometry."""
+    if geometry not in COLLISION_GEOMETRIES:
+        raise InvalidInputError(
+            "collision_geometry",
+            geometry,
+            f"expected one of {', '.join(COLLISION_GEOMETRIES)}",
+        )
+
+
+def _check_margin(key: str, value: float) -> None:
+    """Raise unless a margin is finite and >= 0 [m]."""
+    if not (math.isfinite(value) and value >= 0):
+        raise InvalidInputError(key, value, "expected a finite value >= 0")
+
+
+def self_collision(
+    robot: RobotModel,
+    q_reference: np.ndarray,
+    *,
+    geometry: CollisionGeometry = DEFAULT_COLLISION_GEOMETRY,
+    margin: float = DEFAULT_COLLISION_MARGIN,
+    pairs: Sequence[tuple[int, int]] | None = None,
+    activation: float | None = DEFAULT_COLLISION_ACTIVATION,
+) -> SelfCollision:
+    """The self-collision block, pairs selected at the reference posture.
+
+    Args:
+        robot: The robot.
+        q_reference: Reference configuration (nq,).
+        geometry: ``"polytopes"`` or ``"capsules"``.
+        margin: Minimum body distance [m].
+        pairs: Candidate body pairs (default: the robot's SRDF-filtered
+            collision pairs).
+        activation: Only pairs closer than this at the reference [m] are
+            constrained at first (None: all).
+
+    Returns:
+        The block (see :func:`select_self_pairs`).
+    """
+    _check_geometry(geometry)
+    _check_margin("collision_margin", margin)
+    bodies = body_set(robot, geometry)
+    kept, relaxed, constrained = select_self_pairs(
+        bodies, q_reference, margin, pairs, activation
+    )
+    return SelfCollision(
+        geometry=geometry,
+        pairs=tuple(constrained),
+        candidates=tuple(kept),
+        relaxed=tuple(relaxed),
+        margin=float(margin),
+    )
+
+
+def environment_collision(
+    robot: RobotModel,
+    targets: Sequence[ContactTarget],
+    environment: Environment,
+    q_reference: np.ndarray,
+    *,
+    geometry: CollisionGeometry = DEFAULT_COLLISION_GEOMETRY,
+    margin: float = 0.0,
+    activation: float | None = DEFAULT_ENVIRONMENT_ACTIVATION,
+) -> EnvironmentCollision:
+    """The environment block, pairs selected at the reference posture.
+
+    Args:
+        robot: The robot.
+        targets: Contact targets (their links may touch their supports).
+        environment: The obstacles.
+        q_reference: Reference configuration (nq,).
+        geometry: ``"polytopes"`` or ``"capsules"``.
+        margin: Minimum body-obstacle distance [m].
+        activation: Only pairs closer than this at the reference [m] are
+            constrained at first (None: all).
+
+    Returns:
+        The block.
+    """
+    _check_geometry(geometry)
+    _check_margin("environment_margin", margin)
+    bodies = body_set(robot, geometry)
+    candidates = environment_candidates(robot, targets, environment, bodies)
+    values = bodies.obstacle_distances(
+        bodies.world(q_reference), environment.obstacles, candidates
+    )
+    limit = np.inf if activation is None else max(activation, margin)
+    active = [p for p, d in zip(candidates, values) if d < limit]
+    logger.info(
+        "environment: %d obstacles, %d body-obstacle pairs (%d "
+        "constrained at first)",
+        len(environment),
+        len(candidates),
+        len(active),
+    )
+    return EnvironmentCollision(
+        geometry=geometry,
+        pairs=tuple(active),
+        candidates=tuple(candidates),
+        margin=float(margin),
+    )
