@@ -8,15 +8,24 @@ force set per acceleration of G.
 
 Typical use::
 
-    from posegen import load_scenario, compare_scenario
+    from posegen import load_scenario, solve_posture
     scenario = load_scenario("examples/talos_feet_hand.json")
     problem = scenario.build(robust=True)
     solution = solve_posture(problem)
+
+Problems are composed of blocks (:mod:`posegen.constraints`,
+:mod:`posegen.costs`): ``problem.with_costs(GazeCost(...))`` gives a new
+problem; ``problem.with_parameters(targets=...)`` moves the contacts
+without rebuilding the NLP (same compiled solver), and
+``solve_posture(moved, warm_start=solution)`` starts from a previous
+posture and its multipliers. :func:`solve_sequence` chains stances.
 
 The viewer lives in :mod:`posegen.visualization` (imports meshcat), which
 this package does not import.
 """
 
+from .batch import BatchRecord, solve_batch
+from .blocks import BuildContext, ProblemData, Rows
 from .compare import Comparison, compare_scenario, comparison_markdown
 from .exceptions import (
     InvalidInputError,
@@ -31,13 +40,18 @@ from .problem import (
     ContactTarget,
     CostWeights,
     PostureProblem,
+    StructureMismatchError,
     build_posture_problem,
+    compose_problem,
 )
 from .result import posture_to_dict
 from .scenario import Scenario, load_scenario, parse_scenario
+from .sequence import SequenceResult, SequenceStep, solve_sequence
 from .solve import PostureSolution, solve_posture
 
 __all__ = [
+    "BatchRecord",
+    "BuildContext",
     "Comparison",
     "ContactTarget",
     "CostWeights",
@@ -46,17 +60,25 @@ __all__ = [
     "PostureProblem",
     "PostureSolution",
     "PostureSolveError",
+    "ProblemData",
+    "Rows",
     "Scenario",
     "ScenarioError",
+    "SequenceResult",
+    "SequenceStep",
+    "StructureMismatchError",
     "SymbolicKinematics",
     "UnknownFrameError",
     "UnsupportedJointError",
     "build_posture_problem",
     "compare_scenario",
     "comparison_markdown",
+    "compose_problem",
     "load_scenario",
     "parse_scenario",
     "posture_to_dict",
+    "solve_batch",
     "solve_posture",
+    "solve_sequence",
     "symbolic_kinematics",
 ]

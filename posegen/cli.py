@@ -1,8 +1,9 @@
-"""Command line interface: ``posegen solve | compare | demo``.
+"""Command line interface: ``posegen solve | batch | compare | demo``.
 
 Examples::
 
     posegen solve examples/talos_feet_hand.json --robust --out R.json
+    posegen batch examples/talos_*.json --both --out out/batch
     posegen compare examples/talos_feet_hand.json --out out/feet_hand
     posegen demo --out out/demo
 """
@@ -47,6 +48,66 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         solution.iterations,
     )
     return 0
+
+
+def _cmd_batch(args: argparse.Namespace) -> int:
+    """Solve many scenarios into a directory (see :mod:`posegen.batch`).
+
+    Returns:
+        0 when every solve is ok (resumed or not), 1 when some failed
+        (their records name the error), 2 on usage errors (e.g. a missing
+        scenario file, ``--out`` is a file).
+    """
+    from tqdm.contrib.logging import logging_redirect_tqdm
+
+    from .batch import INDEX_NAME, Mode, solve_batch
+    from .exceptions import InvalidInputError
+
+    modes: tuple[Mode, ...] = (
+        ("static", "robust")
+        if args.both
+        else ("robust",)
+        if args.robust
+        else ("static",)
+    )
+    try:
+        with logging_redirect_tqdm():
+            records = solve_batch(
+                args.scenarios,
+                args.out,
+                modes=modes,
+                formulation=args.mode,
+                resume=args.resume,
+                retry_failed=args.retry_failed,
+                progress=args.progress,
+            )
+    except InvalidInputError as exn:
+        logger.error("%s", exn)
+        return 2
+    except KeyboardInterrupt:
+        logger.error("interrupted: rerun the same command to resume")
+        return 130
+    failed = [r for r in records if not r.ok]
+    for record in failed:
+        logger.warning(
+            "%s (%s): %s: %s",
+            record.name,
+            record.mode,
+            record.status,
+            record.message,
+        )
+    resumed = sum(r.resumed for r in records)
+    hint = (
+        " (--retry-failed re-solves the recorded failures)"
+        if any(r.resumed for r in failed)
+        else ""
+    )
+    sys.stdout.write(
+        f"{len(records)} solves: {len(records) - len(failed)} ok, "
+        f"{len(failed)} failed, {resumed} of them from an earlier run; "
+        f"index {Path(args.out) / INDEX_NAME}{hint}\n"
+    )
+    return 1 if failed else 0
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
@@ -116,6 +177,58 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--out", type=Path, required=True, help="RESULT.json")
     solve.set_defaults(func=_cmd_solve)
 
+    batch = commands.add_parser(
+        "batch",
+        help="solve many scenarios into a directory (resumable)",
+        description="Solve scenario files in one process: DIR/<stem>.json "
+        "(DIR/<stem>.static.json and .robust.json with --both) and one "
+        "record per solve in DIR/index.jsonl. Rerunning the command "
+        "skips the solves already recorded. Exit code 0 if all are ok, 1 "
+        "if some failed, 2 on usage errors.",
+    )
+    batch.add_argument(
+        "scenarios",
+        type=Path,
+        nargs="+",
+        metavar="SCENARIO",
+        help="scenario JSON files",
+    )
+    kind = batch.add_mutually_exclusive_group()
+    kind.add_argument(
+        "--static", action="store_true", help="static postures (default)"
+    )
+    kind.add_argument(
+        "--robust", action="store_true", help="robust postures (need G)"
+    )
+    kind.add_argument(
+        "--both", action="store_true", help="static and robust postures"
+    )
+    batch.add_argument(
+        "--mode",
+        choices=("region", "direct"),
+        default="region",
+        help="H c <= b from a region, or one force set per g_k",
+    )
+    batch.add_argument("--out", type=Path, required=True, help="directory")
+    batch.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="re-solve the scenarios whose record is a failure",
+    )
+    batch.add_argument(
+        "--no-resume",
+        dest="resume",
+        action="store_false",
+        help="re-solve everything, replacing the records",
+    )
+    batch.add_argument(
+        "--no-progress",
+        dest="progress",
+        action="store_false",
+        help="no progress bar on stderr",
+    )
+    batch.set_defaults(func=_cmd_batch)
+
     compare = commands.add_parser("compare", help="static vs robust posture")
     compare.add_argument("scenario", type=Path, help="scenario JSON file")
     compare.add_argument(
@@ -141,7 +254,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         0 on success, 1 on an error of posegen, robust_region or robots
         (logged on one line: e.g. a failed solve, or an unbounded region
         that needs the scenario's ``com_ball`` / ``force_limit``), 2 on
-        usage errors and malformed scenarios.
+        usage errors and malformed scenarios. ``batch`` records the
+        errors of its scenarios and returns 1 if any failed.
     """
     parser = build_parser()
     args = parser.parse_args(argv)
