@@ -142,6 +142,19 @@ class ProblemData:
     user_parameters: Mapping[str, np.ndarray] = field(default_factory=dict)
 
 
+def finite_vector(value: npt.ArrayLike, key: str, size: int = 3) -> np.ndarray:
+    """A block's vector argument, checked and read-only.
+
+    Raises:
+        InvalidInputError: Unless ``value`` is ``size`` finite numbers.
+    """
+    array = np.array(value, dtype=float)
+    if array.shape != (size,) or not np.all(np.isfinite(array)):
+        raise InvalidInputError(key, value, f"expected {size} finite numbers")
+    array.setflags(write=False)
+    return array
+
+
 def _obstacle_fields(obstacle: Any) -> dict[str, np.ndarray]:
     """Numeric parameters of an obstacle, by field name."""
     from .environment import Bar, Box, HalfSpace

@@ -303,10 +303,29 @@ def solve_posture(
                 error, error.problem or problem_start, options
             )
         raise error
-    if current is not problem_start:
+    return _finish(
+        problem,
+        problem_start,
+        current,
+        solution,
+        penetration_tol if mesh_check else None,
+        setup_before,
+    )
+
+
+def _finish(
+    problem: PostureProblem,
+    start: PostureProblem,
+    current: PostureProblem,
+    solution: PostureSolution,
+    penetration_tol: float | None,
+    setup_before: float,
+) -> PostureSolution:
+    """Keep the grown active set, check the meshes, stamp the timings."""
+    if current is not start:
         # Keep the enlarged problem for later solves of the same scenario.
         problem._functions["extended"] = current
-    if mesh_check:
+    if penetration_tol is not None:
         _check_meshes(current, solution, solution.iterations, penetration_tol)
     return replace(
         solution,
@@ -341,14 +360,13 @@ def _solve_warm(
         max_collision_rounds,
         multipliers=multipliers,
     )
-    if current is not start:
-        problem._functions["extended"] = current
-    if mesh_check:
-        _check_meshes(current, solution, solution.iterations, penetration_tol)
-    return replace(
+    return _finish(
+        problem,
+        start,
+        current,
         solution,
-        build_time_s=problem.build_time_s,
-        setup_time_s=_SETUP_CLOCK[0] - setup_before,
+        penetration_tol if mesh_check else None,
+        setup_before,
     )
 
 

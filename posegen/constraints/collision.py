@@ -36,7 +36,13 @@ import pinocchio as pin
 from robots import RobotModel
 
 from ..blocks import BuildContext, Constraint, Rows
-from ..bodies import COLLISION_GEOMETRIES, BodySet, CollisionGeometry, body_set
+from ..bodies import (
+    COLLISION_GEOMETRIES,
+    BodySet,
+    CollisionGeometry,
+    body_set,
+)
+from ..bodies import Rows as BodyRows
 from ..environment import (
     Bar,
     Box,
@@ -315,6 +321,13 @@ def select_self_pairs(
     return kept, [candidates[i] for i in relaxed], constrained
 
 
+def _lower_bounded(group: str, body_rows: BodyRows) -> Rows:
+    """Rows ``lower <= expr`` of a body pair (no upper bound)."""
+    return Rows.make(
+        group, body_rows.expr, body_rows.lower, np.inf, body_rows.labels
+    )
+
+
 def _plane(ctx: BuildContext, group: str, a: int, b: int) -> ca.SX:
     """A separating-plane variable ``(w, beta)``, ``w`` in [-1, 1]^3."""
     return ctx.variable(
@@ -361,15 +374,7 @@ class SelfCollision(Constraint):
                 max(margin, PLANE_MIN_MARGIN) if needs_plane else margin,
                 plane,
             )
-            rows.append(
-                Rows.make(
-                    self.name,
-                    body_rows.expr,
-                    body_rows.lower,
-                    np.inf,
-                    body_rows.labels,
-                )
-            )
+            rows.append(_lower_bounded(self.name, body_rows))
         return rows
 
     def initial_values(  # noqa: D102
@@ -435,15 +440,7 @@ class EnvironmentCollision(Constraint):
                 _plane(ctx, self.name, k, o) if needs_plane else None,
                 ctx.obstacle(o),
             )
-            rows.append(
-                Rows.make(
-                    self.name,
-                    body_rows.expr,
-                    body_rows.lower,
-                    np.inf,
-                    body_rows.labels,
-                )
-            )
+            rows.append(_lower_bounded(self.name, body_rows))
         return rows
 
     def plane_pairs(self, environment: Environment) -> list[tuple[int, int]]:

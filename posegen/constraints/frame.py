@@ -18,7 +18,7 @@ import casadi as ca
 import numpy as np
 import numpy.typing as npt
 
-from ..blocks import BuildContext, Constraint, Rows
+from ..blocks import BuildContext, Constraint, Rows, finite_vector
 from ..exceptions import InvalidInputError
 
 
@@ -42,13 +42,9 @@ class FramePosition(Constraint):
 
     def __post_init__(self) -> None:
         for key in ("target", "point"):
-            array = np.asarray(getattr(self, key), dtype=float)
-            if array.shape != (3,) or not np.all(np.isfinite(array)):
-                raise InvalidInputError(
-                    key, getattr(self, key), "expected 3 finite numbers"
-                )
-            array.setflags(write=False)
-            object.__setattr__(self, key, array)
+            object.__setattr__(
+                self, key, finite_vector(getattr(self, key), key)
+            )
         if not (math.isfinite(self.tolerance) and self.tolerance >= 0):
             raise InvalidInputError(
                 "tolerance", self.tolerance, "expected a finite value >= 0"

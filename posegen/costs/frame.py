@@ -24,18 +24,9 @@ import casadi as ca
 import numpy as np
 import numpy.typing as npt
 
-from ..blocks import BuildContext, Cost
+from ..blocks import BuildContext, Cost, finite_vector
 from ..exceptions import InvalidInputError
 from .posture import _check_weight
-
-
-def _vector(value: npt.ArrayLike, key: str, size: int = 3) -> np.ndarray:
-    """A finite float vector of ``size`` entries, read-only."""
-    array = np.asarray(value, dtype=float)
-    if array.shape != (size,) or not np.all(np.isfinite(array)):
-        raise InvalidInputError(key, value, f"expected {size} finite numbers")
-    array.setflags(write=False)
-    return array
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,8 +49,10 @@ class FramePositionCost(Cost):
     name: str = "frame position"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "target", _vector(self.target, "target"))
-        object.__setattr__(self, "point", _vector(self.point, "point"))
+        object.__setattr__(
+            self, "target", finite_vector(self.target, "target")
+        )
+        object.__setattr__(self, "point", finite_vector(self.point, "point"))
         _check_weight("weight", self.weight)
 
     def parameters(self) -> Mapping[str, np.ndarray]:  # noqa: D102
@@ -131,8 +124,10 @@ class GazeCost(Cost):
     name: str = "gaze"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "target", _vector(self.target, "target"))
-        axis = _vector(self.axis, "axis")
+        object.__setattr__(
+            self, "target", finite_vector(self.target, "target")
+        )
+        axis = finite_vector(self.axis, "axis")
         norm = float(np.linalg.norm(axis))
         if norm < 1e-9:
             raise InvalidInputError(
@@ -173,7 +168,9 @@ class ComCost(Cost):
     name: str = "com"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "target", _vector(self.target, "target"))
+        object.__setattr__(
+            self, "target", finite_vector(self.target, "target")
+        )
         _check_weight("weight", self.weight)
         if len(self.axes) != 3 or not any(self.axes):
             raise InvalidInputError("axes", self.axes, "select 1 to 3 axes")
