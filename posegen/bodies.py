@@ -317,22 +317,31 @@ class PolytopeSet(BodySet):
     def self_needs_plane(self) -> bool:  # noqa: D102
         return True
 
-    def _vertices_sx(self, kin: SymbolicKinematics, k: int) -> ca.SX:
-        """World vertices (3, n) of body ``k`` as SX of q."""
+    def _heights_sx(
+        self, kin: SymbolicKinematics, k: int, w: Any, offset: Any
+    ) -> ca.SX:
+        r"""Heights :math:`w^T v_i(q) - \beta` of body ``k``'s vertices (n, 1).
+
+        Computed as :math:`V (R^T w) + w^T p - \beta` with the body's
+        local vertices :math:`V` (n, 3) numeric and its joint placement
+        :math:`(R, p)`: a few SX nodes per vertex instead of a world
+        vertex each (smaller derivatives, faster solver creation).
+        """
         R, p = kin.joint_placement(self.parent_joint(k))
-        local = ca.DM(np.asarray(self.bodies[k].vertices, dtype=float).T)
-        return R @ local + ca.repmat(p, 1, local.shape[1])
+        local = ca.DM(np.asarray(self.bodies[k].vertices, dtype=float))
+        return local @ (R.T @ w) + (ca.dot(w, p) - offset)
 
     def self_rows(self, kin, a, b, margin, plane):  # noqa: D102
         assert plane is not None
         w, beta = plane[:3], plane[3]
-        va = self._vertices_sx(kin, a)
-        vb = self._vertices_sx(kin, b)
         where = self.pair_label(a, b)
         expr = ca.vertcat(
-            (w.T @ va - beta).T, (beta - w.T @ vb).T, 1.0 - ca.sumsqr(w)
+            self._heights_sx(kin, a, w, beta),
+            -self._heights_sx(kin, b, w, beta),
+            1.0 - ca.sumsqr(w),
         )
-        na, nb = va.shape[1], vb.shape[1]
+        na = len(self.bodies[a].vertices)
+        nb = len(self.bodies[b].vertices)
         lower = np.concatenate([np.full(na + nb, 0.5 * margin), np.zeros(1)])
         labels = (
             tuple(f"{where} vertex {self.label(a)}[{i}]" for i in range(na))
@@ -344,13 +353,12 @@ class PolytopeSet(BodySet):
     def obstacle_rows(  # noqa: D102
         self, kin, k, obstacle, margin, plane, symbols=None
     ):
-        v = self._vertices_sx(kin, k)
-        n = v.shape[1]
+        n = len(self.bodies[k].vertices)
         where = f"{self.label(k)} / {obstacle.name}"
         vertex_labels = tuple(f"{where} vertex {i}" for i in range(n))
         if isinstance(obstacle, HalfSpace):
             normal, offset = _half_space(obstacle, symbols)
-            expr = (normal.T @ v - offset).T
+            expr = self._heights_sx(kin, k, normal, offset)
             return Rows(expr, np.full(n, margin), vertex_labels)
         assert plane is not None
         w, beta = plane[:3], plane[3]
@@ -364,7 +372,9 @@ class PolytopeSet(BodySet):
             beta - ca.dot(w, generators[i, :].T) - radius
             for i in range(generators.shape[0])
         ]
-        expr = ca.vertcat((w.T @ v - beta).T, *side, 1.0 - ca.sumsqr(w))
+        expr = ca.vertcat(
+            self._heights_sx(kin, k, w, beta), *side, 1.0 - ca.sumsqr(w)
+        )
         lower = np.concatenate([np.full(n, margin), np.zeros(len(side) + 1)])
         labels = (
             vertex_labels
