@@ -21,6 +21,13 @@ Two postures (e.g. static and robust) go side by side in one scene, each
 under its own MeshCat path ``/meshcat/<name>`` shifted by an offset, so
 that either can be hidden from the viewer's controls.
 
+A contact sequence (standing, hand on a rail, lift a foot, step up,
+release the hand...) is animated by :meth:`SceneViewer.add_sequence` and
+:func:`export_sequence_html`: the meshes are loaded once and a meshcat
+animation moves them from posture to posture, holding each and blending
+consecutive ones along :func:`pinocchio.interpolate`, with each
+posture's contacts and label shown while it is held.
+
 Two back ends:
 
 * **offline** (default): the MeshCat commands are recorded in-process in a
@@ -55,14 +62,17 @@ import time
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import meshcat
 import meshcat.geometry as mg
 import meshcat.transformations as mtf
 import numpy as np
 import numpy.typing as npt
+import pinocchio as pin
 import umsgpack
+from meshcat.animation import Animation, AnimationClip
+from meshcat.commands import SetAnimation
 from meshcat.servers.tree import SceneTree
 from pinocchio.visualize import MeshcatVisualizer
 
@@ -79,17 +89,23 @@ if TYPE_CHECKING:
     from robots import RobotModel
 
 __all__ = [
+    "ANIMATION_FPS",
     "COLORS",
     "CONE_HEIGHT",
     "FORCE_SCALE",
+    "FRAMES_PER_POSTURE",
+    "Keyframe",
     "LOOPBACK",
     "SceneViewer",
+    "TRANSITION_FRAMES",
     "arrow_mesh",
     "cone_mesh",
     "export_html",
+    "export_sequence_html",
     "polyhedron_edges",
     "polyhedron_mesh",
     "prism_mesh",
+    "sequence_keyframes",
 ]
 
 logger = logging.getLogger(__name__)
@@ -123,6 +139,29 @@ SERVER_STOP_TIMEOUT = 5.0
 
 #: Timeout of a request to the live server [ms].
 REQUEST_TIMEOUT_MS = 30_000
+
+#: Default number of frames a posture of a sequence is held.
+FRAMES_PER_POSTURE = 30
+
+#: Default number of frames of the transition between two postures of a
+#: sequence (one keyframe per frame).
+TRANSITION_FRAMES = 30
+
+#: Default frame rate of sequence animations [frames / s].
+ANIMATION_FPS = 30.0
+
+#: Largest accepted deviation of a configuration's quaternions from unit
+#: norm (Pinocchio's ``isNormalized`` precision).
+NORMALIZATION_TOLERANCE = 1e-6
+
+#: Scene path where the animation command is stored. meshcat's viewer
+#: ignores the path of ``set_animation`` commands, but its server replays
+#: its scene tree depth-first: the animation has to come after the meshes
+#: it animates (see :meth:`SceneViewer._send_animation`).
+ANIMATION_PATH = "/posegen_animation"
+
+#: Height of a sequence's label texts [m].
+LABEL_HEIGHT = 0.12
 
 #: RGBA colours [0-1] per posture name; other names cycle through
 #: :data:`PALETTE`.
@@ -423,6 +462,91 @@ def polyhedron_edges(
 
 
 # ---------------------------------------------------------------------------
+# Sequences: the timeline of an animation (pure).
+
+
+class Keyframe(NamedTuple):
+    r"""A keyframe of the animation of a posture sequence.
+
+    The robot is in configuration
+
+    .. math::
+
+        q = \operatorname{interpolate}(q_k, q_{k+1}, u)
+
+    at frame ``frame`` (time ``frame / fps`` [s]), with ``k = posture`` and
+    ``u = fraction``; ``u = 0`` is posture :math:`q_k` itself.
+
+    Attributes:
+        frame: Frame index, from 0.
+        posture: Index :math:`k` of the posture held or being left.
+        fraction: Interpolation parameter :math:`u` in [0, 1) towards
+            posture :math:`k + 1`.
+    """
+
+    frame: int
+    posture: int
+    fraction: float
+
+
+def _positive_int(value: Any, field: str) -> int:
+    """``value`` as an integer >= 1, or :class:`InvalidInputError`."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise InvalidInputError(field, value, "expected an integer >= 1")
+    if value < 1:
+        raise InvalidInputError(field, value, "expected an integer >= 1")
+    return int(value)
+
+
+def sequence_keyframes(
+    count: int,
+    *,
+    frames_per_posture: int = FRAMES_PER_POSTURE,
+    transition_frames: int = TRANSITION_FRAMES,
+) -> list[Keyframe]:
+    r"""Keyframes of an animation that holds and blends ``count`` postures.
+
+    Posture :math:`k` is held from frame :math:`s_k = k (H + T)` to
+    :math:`s_k + H` (two keyframes, the viewer keeps the pose constant in
+    between), then blended into posture :math:`k + 1` with one keyframe
+    per frame, at :math:`u = j / T` for :math:`j = 1, \ldots, T - 1`. The
+    animation lasts :math:`N H + (N - 1) T` frames and has
+
+    .. math::
+
+        2 N + (N - 1) (T - 1)
+
+    keyframes for :math:`N` postures, :math:`H` hold frames and
+    :math:`T` transition frames.
+
+    Args:
+        count: Number of postures :math:`N` (>= 1).
+        frames_per_posture: Frames :math:`H` each posture is held (>= 1).
+        transition_frames: Frames :math:`T` of each transition (>= 1).
+
+    Returns:
+        The keyframes, by increasing frame.
+
+    Raises:
+        InvalidInputError: A count below one, or non-integer counts.
+    """
+    count = _positive_int(count, "count")
+    hold = _positive_int(frames_per_posture, "frames_per_posture")
+    transition = _positive_int(transition_frames, "transition_frames")
+    keyframes = []
+    for k in range(count):
+        start = k * (hold + transition)
+        keyframes.append(Keyframe(start, k, 0.0))
+        keyframes.append(Keyframe(start + hold, k, 0.0))
+        if k + 1 < count:
+            keyframes.extend(
+                Keyframe(start + hold + j, k, j / transition)
+                for j in range(1, transition)
+            )
+    return keyframes
+
+
+# ---------------------------------------------------------------------------
 # Back ends: in-process recording, live server.
 
 
@@ -701,6 +825,193 @@ def _region_set(data: Any, dimension: int) -> tuple[np.ndarray, Any]:
     return vertices, Polyhedron(A, b, vertices).facets(tol=1e-6)
 
 
+class _SetAnimationAt(SetAnimation):
+    """meshcat's ``set_animation`` command, stored at ``holder``.
+
+    meshcat's :class:`~meshcat.commands.SetAnimation` is always stored at
+    the root of the server's scene tree, which is replayed first, before
+    the meshes that the animation's clips bind to.
+    """
+
+    __slots__ = ["holder"]
+
+    def __init__(
+        self, animation: Animation, holder: str, play: bool, repetitions: int
+    ) -> None:
+        super().__init__(animation, play=play, repetitions=repetitions)
+        self.holder = holder
+
+    def lower(self) -> dict[str, Any]:
+        """The command as meshcat's, with the holder's path."""
+        data: dict[str, Any] = super().lower()
+        data["path"] = self.holder
+        return data
+
+
+def _scale_correction(scale: npt.ArrayLike) -> np.ndarray:
+    r"""Rotation that the viewer adds to a mesh scaled by ``scale``.
+
+    MeshcatVisualizer sets the matrix :math:`[R \operatorname{diag}(s),
+    p]` and three.js decomposes it (``Matrix4.decompose``) into a
+    position, a quaternion and the scale :math:`(\pm|s_x|, |s_y|,
+    |s_z|)`, the x scale taking the sign of the determinant. The
+    quaternion is then that of :math:`R C` with this diagonal rotation
+    :math:`C`, not that of :math:`R` when a mesh is mirrored (talos' right
+    limbs have :math:`s = (1, -1, 1)`, hence :math:`C = \operatorname{diag}
+    (-1, -1, 1)`).
+
+    Args:
+        scale: Mesh scale :math:`s`, shape (3,), no zero.
+
+    Returns:
+        :math:`C`, shape (3, 3), diagonal with entries in {-1, 1}.
+    """
+    signs = np.sign(np.asarray(scale, dtype=float).reshape(3))
+    signs[signs == 0.0] = 1.0
+    if np.prod(signs) < 0.0:
+        signs[0] = -signs[0]
+    return np.diag(signs)
+
+
+def _label_mesh(text: str, height: float = LABEL_HEIGHT) -> mg.Mesh:
+    """A flat box textured with ``text`` (white on dark grey).
+
+    Its text reads on the box's +z face, left to right along +x and up
+    along +y.
+
+    Args:
+        text: The label.
+        height: Height of the box [m]; the width follows the text.
+
+    Returns:
+        The textured mesh.
+    """
+    # Pillow comes with matplotlib, a dependency of the project.
+    from PIL import Image, ImageDraw, ImageFont
+
+    font = ImageFont.load_default(size=48)
+    left, top, right, bottom = ImageDraw.Draw(
+        Image.new("RGBA", (1, 1))
+    ).textbbox((0, 0), text, font=font)
+    margin = 12
+    size = (int(right - left) + 2 * margin, int(bottom - top) + 2 * margin)
+    image = Image.new("RGBA", size, (40, 40, 40, 200))
+    ImageDraw.Draw(image).text(
+        (margin - left, margin - top), text, font=font, fill="white"
+    )
+    buffer = io.BytesIO()
+    image.save(buffer, format="PNG")
+    texture = mg.ImageTexture(image=mg.PngImage(buffer.getvalue()))
+    width = height * size[0] / size[1]
+    return mg.Mesh(
+        mg.Box([width, height, 0.002]),
+        mg.MeshBasicMaterial(map=texture, transparent=True),
+    )
+
+
+def _configurations(
+    configurations: Sequence[npt.ArrayLike], robot: RobotModel
+) -> list[np.ndarray]:
+    """Check the configurations of a sequence (sizes, finite, unit quats).
+
+    Raises:
+        InvalidInputError: An empty sequence or a malformed configuration.
+    """
+    if isinstance(configurations, np.ndarray) and configurations.ndim == 1:
+        # A single configuration: its numbers are not postures.
+        raise InvalidInputError(
+            "configurations",
+            configurations,
+            "expected a sequence of configurations, got one",
+        )
+    checked = [np.asarray(q, dtype=float).reshape(-1) for q in configurations]
+    if not checked:
+        raise InvalidInputError(
+            "configurations", configurations, "expected at least one"
+        )
+    nq = robot.model.nq
+    for i, q in enumerate(checked):
+        field = f"configurations[{i}]"
+        if q.shape != (nq,):
+            raise InvalidInputError(
+                field, q, f"expected {nq} values for {robot.name}"
+            )
+        if not np.all(np.isfinite(q)):
+            raise InvalidInputError(field, q, "expected finite values")
+        if not pin.isNormalized(robot.model, q, NORMALIZATION_TOLERANCE):
+            raise InvalidInputError(
+                field, q, "its quaternions do not have unit norm"
+            )
+    return checked
+
+
+def _robot_clips(
+    visualizer: MeshcatVisualizer,
+    robot: RobotModel,
+    configurations: Sequence[np.ndarray],
+    keyframes: Sequence[Keyframe],
+    fps: float,
+) -> dict[Any, AnimationClip]:
+    """Position and quaternion tracks of every visual geometry node.
+
+    At each keyframe the configuration is interpolated on the
+    configuration manifold (:func:`pinocchio.interpolate`, which moves a
+    free flyer along an SE(3) geodesic), and each geometry's placement is
+    the one MeshcatVisualizer would display (see
+    :func:`_scale_correction` for mirrored meshes).
+
+    Args:
+        visualizer: The visualizer that loaded the meshes (node paths).
+        robot: The robot model.
+        configurations: Postures :math:`q_k`, checked.
+        keyframes: Timeline from :func:`sequence_keyframes`.
+        fps: Frame rate [frames / s].
+
+    Returns:
+        An animation clip per node path.
+    """
+    model = robot.model
+    data = model.createData()
+    geometries = list(robot.visual_model.geometryObjects)
+    corrections = [_scale_correction(g.meshScale) for g in geometries]
+    # MeshcatVisualizer shifts planes and half-spaces by d n.
+    shifts = [
+        float(g.geometry.d) * np.asarray(g.geometry.n, dtype=float)
+        if type(g.geometry).__name__ in ("Plane", "Halfspace")
+        else np.zeros(3)
+        for g in geometries
+    ]
+    clips = {}
+    paths = []
+    for g in geometries:
+        node = visualizer.getViewerNodeName(g, pin.GeometryType.VISUAL)
+        path = visualizer.viewer[node].path
+        paths.append(path)
+        clips[path] = AnimationClip(fps=fps, name=g.name)
+    previous: list[np.ndarray | None] = [None] * len(geometries)
+    for frame, k, u in keyframes:
+        q = configurations[k]
+        if u > 0.0:
+            q = pin.interpolate(model, q, configurations[k + 1], u)
+        pin.forwardKinematics(model, data, q)
+        for i, g in enumerate(geometries):
+            placement = data.oMi[g.parentJoint] * g.placement
+            rotation = placement.rotation
+            position = placement.translation + rotation @ shifts[i]
+            quaternion = pin.Quaternion(rotation @ corrections[i]).coeffs()
+            # q and -q are the same rotation: keep the track continuous.
+            last = previous[i]
+            if last is not None and float(quaternion @ last) < 0.0:
+                quaternion = -quaternion
+            previous[i] = quaternion
+            clip = clips[paths[i]]
+            clip.set_property(frame, "position", "vector3", position.tolist())
+            clip.set_property(
+                frame, "quaternion", "quaternion", quaternion.tolist()
+            )
+    return clips
+
+
 class SceneViewer:
     """A MeshCat scene of postures and CoM regions, offline or live.
 
@@ -757,6 +1068,9 @@ class SceneViewer:
         self._window = window
         self.visualizer = meshcat.Visualizer(window=window)
         self.postures: list[str] = []
+        # The clips of every sequence, sent as one animation: meshcat's
+        # viewer plays only the last ``set_animation`` it received.
+        self._animation = Animation()
 
     # -- life cycle ---------------------------------------------------------
 
@@ -838,13 +1152,24 @@ class SceneViewer:
             raise InvalidInputError(
                 "q", q, f"expected {model.model.nq} values for {model.name}"
             )
-        visualizer = MeshcatVisualizer(model.model, None, model.visual_model)
+        self._load_robot(q_, name, model, color)
+
+    def _load_robot(
+        self,
+        q: np.ndarray,
+        name: str,
+        robot: RobotModel,
+        color: Sequence[float] | None,
+    ) -> MeshcatVisualizer:
+        """Load the visual meshes under ``<name>/robot``, placed at ``q``."""
+        visualizer = MeshcatVisualizer(robot.model, None, robot.visual_model)
         visualizer.initViewer(viewer=self.visualizer[name])
         visualizer.loadViewerModel(
             rootNodeName="robot",
             visual_color=None if color is None else list(color),
         )
-        visualizer.display(q_)
+        visualizer.display(q)
+        return visualizer
 
     def add_contacts(
         self,
@@ -1136,6 +1461,207 @@ class SceneViewer:
             transform[:3, 3] = centre
             node.set_transform(transform)
 
+    def add_sequence(
+        self,
+        configurations: Sequence[npt.ArrayLike],
+        *,
+        name: str = "sequence",
+        robot: RobotModel | None = None,
+        color: Sequence[float] | None = None,
+        labels: Sequence[str] | None = None,
+        contacts: Sequence[Sequence[Mapping[str, Any]]] | None = None,
+        environment: Sequence[Mapping[str, Any]] | None = None,
+        offset: npt.ArrayLike = (0.0, 0.0, 0.0),
+        frames_per_posture: int = FRAMES_PER_POSTURE,
+        transition_frames: int = TRANSITION_FRAMES,
+        fps: float = ANIMATION_FPS,
+        repetitions: int = 1,
+        play: bool = True,
+        label_position: npt.ArrayLike = (0.0, 0.0, 2.0),
+        force_scale: float = FORCE_SCALE,
+        cone_height: float = CONE_HEIGHT,
+    ) -> list[Keyframe]:
+        r"""Animate the robot through a sequence of postures.
+
+        The visual meshes are loaded once, under ``/meshcat/<name>/robot``
+        and placed in the first posture; a meshcat animation then moves
+        every mesh node (the node paths of
+        :class:`~pinocchio.visualize.MeshcatVisualizer`): each posture is
+        held ``frames_per_posture`` frames, and consecutive postures are
+        blended over ``transition_frames`` frames along
+        :func:`pinocchio.interpolate` (see :func:`sequence_keyframes`).
+        The keyframes store only node positions and quaternions, so that
+        the page grows by about 125 bytes per mesh and keyframe (0.8 MB
+        for talos' 52 meshes and five postures at the default frame
+        counts, 126 keyframes), not by a copy of the meshes (10.6 MB) per
+        posture.
+
+        Each posture's contacts and label go under
+        ``/meshcat/<name>/steps/<k>``, shown from the frame the posture is
+        reached until the next one is. The environment is drawn once.
+
+        The animation plays when the page (or live viewer) loads; its
+        "Animations" folder in the controls pauses, resets and scrubs it.
+        Clips of several sequences of one viewer play together.
+
+        Args:
+            configurations: Postures :math:`q_k` in Pinocchio order, each
+                of shape (nq,), at least one.
+            name: Scene path ``/meshcat/<name>``, not already used.
+            robot: Model; defaults to the viewer's robot.
+            color: RGBA in [0, 1] for every mesh; None keeps the URDF
+                colours.
+            labels: One text per posture (e.g. ``"lift right foot"``),
+                drawn at ``label_position`` facing +x.
+            contacts: Per posture, a ``"contacts"`` list of a posture-v1
+                document (see :meth:`add_contacts`).
+            environment: Obstacles of a posture-v1 document, drawn once
+                (see :meth:`add_environment`).
+            offset: Translation of the whole sequence in the scene [m].
+            frames_per_posture: Frames each posture is held (>= 1).
+            transition_frames: Frames of each transition (>= 1).
+            fps: Frame rate [frames / s], positive.
+            repetitions: Number of times the animation plays (>= 1).
+            play: Start playing when the scene loads.
+            label_position: Centre of the labels in the sequence's frame
+                [m], shape (3,).
+            force_scale: Contact force arrow length per newton [m/N].
+            cone_height: Friction cone height [m].
+
+        Returns:
+            The keyframes of the animation; the hold frames of posture
+            ``k`` are the keyframes with ``posture == k`` and
+            ``fraction == 0``.
+
+        Raises:
+            InvalidInputError: No configuration, a malformed one, labels
+                or contacts not one per posture, bad frame counts, frame
+                rate or repetitions, a name already in the scene, or
+                malformed contacts or obstacles.
+        """
+        self._check_open()
+        if name in self.postures:
+            raise InvalidInputError("name", name, "already in the scene")
+        model = robot if robot is not None else self._robot(None)
+        postures = _configurations(configurations, model)
+        keyframes = sequence_keyframes(
+            len(postures),
+            frames_per_posture=frames_per_posture,
+            transition_frames=transition_frames,
+        )
+        if not (np.isfinite(fps) and fps > 0.0):
+            raise InvalidInputError("fps", fps, "must be positive [1/s]")
+        repetitions = _positive_int(repetitions, "repetitions")
+        for field, items in (("labels", labels), ("contacts", contacts)):
+            if items is not None and len(items) != len(postures):
+                raise InvalidInputError(
+                    field,
+                    items,
+                    f"expected one per posture ({len(postures)})",
+                )
+        visualizer = self._load_robot(postures[0], name, model, color)
+        clips = _robot_clips(
+            visualizer, model, postures, keyframes, float(fps)
+        )
+        if labels is not None or contacts is not None:
+            clips.update(
+                self._add_steps(
+                    name,
+                    keyframes,
+                    float(fps),
+                    labels=labels,
+                    contacts=contacts,
+                    label_position=label_position,
+                    force_scale=force_scale,
+                    cone_height=cone_height,
+                )
+            )
+        if environment:
+            self.add_environment(environment, name=name)
+        self.visualizer[name].set_transform(
+            mtf.translation_matrix(np.asarray(offset, dtype=float))
+        )
+        self._animation.clips.update(clips)
+        self._send_animation(play, repetitions)
+        self.postures.append(name)
+        return keyframes
+
+    def _add_steps(
+        self,
+        name: str,
+        keyframes: Sequence[Keyframe],
+        fps: float,
+        *,
+        labels: Sequence[str] | None,
+        contacts: Sequence[Sequence[Mapping[str, Any]]] | None,
+        label_position: npt.ArrayLike,
+        force_scale: float,
+        cone_height: float,
+    ) -> dict[Any, AnimationClip]:
+        """Draw per-posture contacts and labels; visibility clips.
+
+        Returns:
+            A clip per ``<name>/steps/<k>`` node, toggling its
+            ``visible`` property.
+        """
+        count = keyframes[-1].posture + 1
+        # Frame where each posture is reached, and the last frame: every
+        # clip ends there, or the mixer would loop it on its own.
+        reached = [
+            next(kf.frame for kf in keyframes if kf.posture == k)
+            for k in range(count)
+        ]
+        end = keyframes[-1].frame
+        placement = np.eye(4)
+        # Text on the label's +z face, turned to face +x, z up.
+        placement[:3, :3] = np.array(
+            [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+        )
+        placement[:3, 3] = np.asarray(label_position, dtype=float).reshape(3)
+        clips = {}
+        for k in range(count):
+            step = f"{name}/steps/{k}"
+            if contacts is not None:
+                self.add_contacts(
+                    contacts[k],
+                    name=step,
+                    force_scale=force_scale,
+                    cone_height=cone_height,
+                )
+            if labels is not None:
+                label = self.visualizer[step]["label"]
+                label.set_object(_label_mesh(str(labels[k])))
+                label.set_transform(placement)
+            node = self.visualizer[step]
+            node.set_property("visible", k == 0)
+            clip = AnimationClip(fps=fps, name=f"step {k}")
+            clip.set_property(0, "visible", "boolean", k == 0)
+            if k > 0:
+                clip.set_property(reached[k], "visible", "boolean", True)
+            if k + 1 < count:
+                clip.set_property(reached[k + 1], "visible", "boolean", False)
+            clip.set_property(end, "visible", "boolean", k + 1 == count)
+            clips[node.path] = clip
+        return clips
+
+    def _send_animation(self, play: bool, repetitions: int) -> None:
+        """Send the viewer's animation, to be replayed after the meshes.
+
+        meshcat's viewer binds each clip to the object at its path when
+        the animation arrives, and ``set_object`` replaces that object: an
+        animation received before the meshes would move detached
+        placeholders. The server replays its scene tree depth-first in
+        insertion order, so the animation is stored at a top-level node
+        that is deleted and created again on every call, to come last.
+        """
+        holder = self.visualizer[ANIMATION_PATH]
+        holder.delete()
+        self.visualizer.window.send(
+            _SetAnimationAt(
+                self._animation, holder.path.lower(), play, repetitions
+            )
+        )
+
     def set_camera(
         self,
         position: npt.ArrayLike = (3.0, -2.0, 1.6),
@@ -1192,7 +1718,9 @@ class SceneViewer:
         """Self-contained HTML page of the scene (opens from a file).
 
         Returns:
-            The page; about 11 MB per talos robot drawn.
+            The page; about 11 MB per talos robot drawn, plus about 0.8 MB
+            for the animation of a 5-posture talos sequence at the default
+            frame counts.
         """
         self._check_open()
         try:
@@ -1267,4 +1795,58 @@ def export_html(
             position=(2.2 + 0.4 * count, -1.2 - 0.4 * count, 1.5),
             target=(0.0, 0.0, 0.6),
         )
+        return viewer.save_html(path)
+
+
+def export_sequence_html(
+    configurations: Sequence[npt.ArrayLike],
+    path: str | Path,
+    *,
+    robot: RobotModel,
+    labels: Sequence[str] | None = None,
+    contacts: Sequence[Sequence[Mapping[str, Any]]] | None = None,
+    environment: Sequence[Mapping[str, Any]] | None = None,
+    frames_per_posture: int = FRAMES_PER_POSTURE,
+    transition_frames: int = TRANSITION_FRAMES,
+    fps: float = ANIMATION_FPS,
+    repetitions: int = 1,
+) -> Path:
+    """Write one HTML page animating the robot through a posture sequence.
+
+    See :meth:`SceneViewer.add_sequence`. The page is self-contained,
+    with the meshes once: 12.4 MB for talos and five postures at the
+    default frame counts, against 11.5 MB for one static posture.
+
+    Args:
+        configurations: Postures in Pinocchio order, each of shape (nq,).
+        path: Output HTML file.
+        robot: Model of the robot.
+        labels: One text per posture.
+        contacts: Per posture, a ``"contacts"`` list of a posture-v1
+            document.
+        environment: Obstacles of a posture-v1 document, drawn once.
+        frames_per_posture: Frames each posture is held (>= 1).
+        transition_frames: Frames of each transition (>= 1).
+        fps: Frame rate [frames / s].
+        repetitions: Number of times the animation plays (>= 1).
+
+    Returns:
+        The path written.
+
+    Raises:
+        InvalidInputError: See :meth:`SceneViewer.add_sequence`.
+    """
+    with SceneViewer(robot) as viewer:
+        viewer.add_sequence(
+            configurations,
+            robot=robot,
+            labels=labels,
+            contacts=contacts,
+            environment=environment,
+            frames_per_posture=frames_per_posture,
+            transition_frames=transition_frames,
+            fps=fps,
+            repetitions=repetitions,
+        )
+        viewer.set_camera(position=(2.6, -1.6, 1.5), target=(0.0, 0.0, 0.6))
         return viewer.save_html(path)

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import base64
 import importlib.util
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -26,9 +28,11 @@ from posegen.visualization import (  # noqa: E402
     arrow_mesh,
     cone_mesh,
     export_html,
+    export_sequence_html,
     polyhedron_edges,
     polyhedron_mesh,
     prism_mesh,
+    sequence_keyframes,
 )
 from robust_region.polyhedron import polyhedron_from_vertices  # noqa: E402
 
@@ -467,3 +471,388 @@ def test_environment_is_drawn(talos):
                     }
                 ]
             )
+
+
+# ---------------------------------------------------------------------------
+# Posture sequences (animation).
+
+SEQUENCE_LABELS = [
+    "standing",
+    "hand on rail",
+    "lift foot",
+    "step up",
+    "release hand",
+]
+
+
+def _sequence(robot, rng, count: int = 5) -> list[np.ndarray]:
+    """Half-sitting with small joint changes, and a moving free flyer.
+
+    The base translates and yaws (so that the quaternion is interpolated),
+    and the right arm and leg, whose meshes are mirrored, move.
+    """
+    reference = robot.postures["half_sitting"]
+    model = robot.model
+    configurations = []
+    for k in range(count):
+        q = reference.copy()
+        q[7:] += rng.uniform(-0.1, 0.1, size=model.nq - 7)
+        q[7:] = np.clip(
+            q[7:], model.lowerPositionLimit[7:], model.upperPositionLimit[7:]
+        )
+        yaw = pin.utils.rpyToMatrix(0.0, 0.0, 0.15 * k)
+        q[:3] += [0.1 * k, 0.02 * k, 0.05 * (k % 2)]
+        q[3:7] = pin.Quaternion(yaw @ pin.Quaternion(q[3:7]).matrix()).coeffs()
+        configurations.append(q)
+    return configurations
+
+
+def _html_commands(html: str) -> list[dict]:
+    """The meshcat commands replayed by a static HTML page, in order."""
+    blobs = re.findall(r"base64,([A-Za-z0-9+/=]+)\"", html)
+    return [umsgpack.unpackb(base64.b64decode(blob)) for blob in blobs]
+
+
+def _threejs_decompose(matrix: np.ndarray):
+    """three.js ``Matrix4.decompose``: position, rotation and scale."""
+    scale = np.linalg.norm(matrix[:3, :3], axis=0)
+    if np.linalg.det(matrix[:3, :3]) < 0:
+        scale[0] = -scale[0]
+    return matrix[:3, 3], matrix[:3, :3] / scale, scale
+
+
+def _key_value(track: dict, frame: int):
+    """Value of a keyframe track at ``frame`` (step interpolation)."""
+    values = [key["value"] for key in track["keys"] if key["time"] <= frame]
+    return values[-1]
+
+
+@pytest.fixture(scope="module")
+def sequence_html(talos, tmp_path_factory):
+    """A 5-posture talos sequence with labels, contacts and a rail."""
+    rng = np.random.default_rng(20180201)
+    configurations = _sequence(talos, rng)
+    contacts = [
+        _posture_document(talos, forces=k % 2 == 0)["contacts"][: 1 + k % 2]
+        for k in range(5)
+    ]
+    rail = {
+        "type": "bar",
+        "name": "rail",
+        "a": [0.4, -0.5, 1.0],
+        "b": [0.4, 0.5, 1.0],
+        "radius": 0.02,
+    }
+    path = export_sequence_html(
+        configurations,
+        tmp_path_factory.mktemp("sequence") / "talos_sequence.html",
+        robot=talos,
+        labels=SEQUENCE_LABELS,
+        contacts=contacts,
+        environment=[rail],
+        frames_per_posture=10,
+        transition_frames=8,
+    )
+    return configurations, path
+
+
+def test_sequence_keyframes_timeline():
+    """Two keyframes per hold, one per transition frame, in order."""
+    keyframes = sequence_keyframes(
+        5, frames_per_posture=10, transition_frames=8
+    )
+    assert len(keyframes) == 2 * 5 + 4 * 7
+    frames = [kf.frame for kf in keyframes]
+    assert frames == sorted(set(frames))
+    assert frames[-1] == 5 * 10 + 4 * 8
+    holds = [(kf.frame, kf.posture) for kf in keyframes if kf.fraction == 0]
+    assert holds == [(f, k) for k in range(5) for f in (18 * k, 18 * k + 10)]
+    fractions = [kf.fraction for kf in keyframes if kf.posture == 0][2:]
+    assert fractions == pytest.approx(np.arange(1, 8) / 8)
+    assert sequence_keyframes(1, frames_per_posture=3) == [
+        (0, 0, 0.0),
+        (3, 0, 0.0),
+    ]
+    with pytest.raises(InvalidInputError, match="count: expected an int"):
+        sequence_keyframes(0)
+    with pytest.raises(
+        InvalidInputError, match="transition_frames: expected an int"
+    ):
+        sequence_keyframes(2, transition_frames=2.5)
+
+
+def test_sequence_html_has_animation_after_meshes(talos, sequence_html):
+    """One set_animation with a clip per mesh node, after the meshes.
+
+    The meshes are in the page once (one set_object per visual geometry)
+    and the viewer binds clips to the objects present when the
+    animation arrives, so it must come after every set_object.
+    """
+    _, path = sequence_html
+    commands = _html_commands(path.read_text())
+    kinds = [c["type"] for c in commands]
+    assert kinds.count("set_animation") == 1
+    position = kinds.index("set_animation")
+    assert position > max(
+        i for i, kind in enumerate(kinds) if kind == "set_object"
+    )
+    animation = commands[position]
+    assert animation["options"] == {"play": True, "repetitions": 1}
+    visuals = "/meshcat/sequence/robot/visuals/"
+    meshes = [
+        c["path"]
+        for c in commands
+        if c["type"] == "set_object" and c["path"].startswith(visuals)
+    ]
+    names = [g.name for g in talos.visual_model.geometryObjects]
+    assert sorted(meshes) == sorted(visuals + n for n in names)
+    clips = {a["path"]: a["clip"] for a in animation["animations"]}
+    steps = {f"/meshcat/sequence/steps/{k}" for k in range(5)}
+    assert set(clips) == {visuals + n for n in names} | steps
+    count = len(
+        sequence_keyframes(5, frames_per_posture=10, transition_frames=8)
+    )
+    for name in names:
+        tracks = {t["name"]: t for t in clips[visuals + name]["tracks"]}
+        assert set(tracks) == {".position", ".quaternion"}
+        assert clips[visuals + name]["fps"] == 30.0
+        for track in tracks.values():
+            assert len(track["keys"]) == count == 2 * 5 + 4 * 7
+    # The environment and the labels are drawn once.
+    drawn = {c["path"] for c in commands if c["type"] == "set_object"}
+    assert "/meshcat/sequence/environment/rail" in drawn
+    assert {f"/meshcat/sequence/steps/{k}/label" for k in range(5)} <= drawn
+
+
+def test_sequence_keyframes_place_meshes_as_pinocchio(talos, sequence_html):
+    """At every keyframe, each mesh is where Pinocchio places it.
+
+    The keyframe's position and quaternion are composed with the scale
+    three.js decomposes from the node's initial matrix (mirrored right
+    limbs included), as the viewer does, and compared to
+    ``oMg * diag(meshScale)`` from ``updateGeometryPlacements``: at the
+    hold keyframes (the ends of each transition) for the postures
+    themselves, in between for ``pinocchio.interpolate``.
+    """
+    from scipy.spatial.transform import Rotation
+
+    configurations, path = sequence_html
+    commands = _html_commands(path.read_text())
+    animation = next(c for c in commands if c["type"] == "set_animation")
+    clips = {a["path"]: a["clip"] for a in animation["animations"]}
+    initial = {
+        c["path"]: np.asarray(c["matrix"]).reshape(4, 4).T
+        for c in commands
+        if c["type"] == "set_transform"
+    }
+    model, visual_model = talos.model, talos.visual_model
+    data, visual_data = model.createData(), pin.GeometryData(visual_model)
+    keyframes = sequence_keyframes(
+        5, frames_per_posture=10, transition_frames=8
+    )
+    # Holds are the postures themselves; transitions are checked at
+    # every keyframe against pinocchio.interpolate.
+    checks = [
+        (
+            frame,
+            configurations[k]
+            if u == 0.0
+            else pin.interpolate(
+                model, configurations[k], configurations[k + 1], u
+            ),
+        )
+        for frame, k, u in keyframes
+    ]
+    assert sum(u == 0.0 for _, _, u in keyframes) == 10
+    mirrored = 0
+    for frame, q in checks:
+        pin.updateGeometryPlacements(model, data, visual_model, visual_data, q)
+        for i, geometry in enumerate(visual_model.geometryObjects):
+            node = f"/meshcat/sequence/robot/visuals/{geometry.name}"
+            _, _, scale = _threejs_decompose(initial[node])
+            tracks = {t["name"]: t for t in clips[node]["tracks"]}
+            for track in tracks.values():
+                times = [key["time"] for key in track["keys"]]
+                assert times == [kf.frame for kf in keyframes]
+            position = _key_value(tracks[".position"], frame)
+            quaternion = _key_value(tracks[".quaternion"], frame)
+            shown = np.eye(4)
+            shown[:3, :3] = Rotation.from_quat(quaternion).as_matrix() * scale
+            shown[:3, 3] = position
+            expected = visual_data.oMg[i].homogeneous @ np.diag(
+                [*geometry.meshScale, 1.0]
+            )
+            np.testing.assert_allclose(shown, expected, atol=1e-9)
+            mirrored += int(np.prod(geometry.meshScale) < 0)
+    assert mirrored >= 10 * len(checks)
+
+
+def test_sequence_steps_show_one_posture_at_a_time(sequence_html):
+    """During each hold only that posture's contacts and label show."""
+    _, path = sequence_html
+    commands = _html_commands(path.read_text())
+    animation = next(c for c in commands if c["type"] == "set_animation")
+    clips = {a["path"]: a["clip"] for a in animation["animations"]}
+    keyframes = sequence_keyframes(
+        5, frames_per_posture=10, transition_frames=8
+    )
+    end = keyframes[-1].frame
+    for frame, k, fraction in keyframes:
+        visible = []
+        for j in range(5):
+            clip = clips[f"/meshcat/sequence/steps/{j}"]
+            (track,) = clip["tracks"]
+            assert track["name"] == ".visible"
+            # Every clip lasts the whole animation (or it would loop).
+            assert track["keys"][-1]["time"] == end
+            visible.append(_key_value(track, frame))
+        assert visible == [j == k for j in range(5)]
+    contacts = [
+        c["path"]
+        for c in commands
+        if c["type"] == "set_object" and "/contacts/" in c["path"]
+    ]
+    assert any(p.startswith("/meshcat/sequence/steps/1/") for p in contacts)
+
+
+def test_sequence_rejects_bad_input(talos, rng):
+    """Bad configurations, counts and options raise named errors."""
+    configurations = _sequence(talos, rng, count=2)
+    unnormalized = configurations[1].copy()
+    unnormalized[3:7] *= 1.1
+    with SceneViewer(talos) as viewer:
+        with pytest.raises(
+            InvalidInputError, match="configurations: expected at least one"
+        ):
+            viewer.add_sequence([])
+        with pytest.raises(
+            InvalidInputError,
+            match=r"configurations\[1\]: expected 39 values for talos",
+        ):
+            viewer.add_sequence([configurations[0], np.zeros(38)])
+        with pytest.raises(
+            InvalidInputError, match="configurations: expected a sequence"
+        ):
+            viewer.add_sequence(configurations[0])
+        with pytest.raises(
+            InvalidInputError, match=r"configurations\[1\]: its quaternions"
+        ):
+            viewer.add_sequence([configurations[0], unnormalized])
+        with pytest.raises(
+            InvalidInputError, match="labels: expected one per posture"
+        ):
+            viewer.add_sequence(configurations, labels=["only one"])
+        with pytest.raises(
+            InvalidInputError, match="frames_per_posture: expected an int"
+        ):
+            viewer.add_sequence(configurations, frames_per_posture=0)
+        with pytest.raises(InvalidInputError, match="fps: must be positive"):
+            viewer.add_sequence(configurations, fps=0.0)
+        with pytest.raises(
+            InvalidInputError, match="repetitions: expected an int"
+        ):
+            viewer.add_sequence(configurations, repetitions=0)
+        # Nothing was drawn by the rejected calls.
+        assert "sequence" not in viewer.visualizer.window.tree["meshcat"]
+        viewer.add_sequence(configurations)
+        with pytest.raises(InvalidInputError, match="name: already in"):
+            viewer.add_sequence(configurations)
+
+
+def test_sequences_share_one_animation(talos, rng, tmp_path):
+    """Two sequences in one scene play from a single set_animation."""
+    configurations = _sequence(talos, rng, count=2)
+    with SceneViewer(talos) as viewer:
+        viewer.add_sequence(configurations, name="first")
+        viewer.add_sequence(
+            configurations[::-1], name="second", offset=(0, 1, 0)
+        )
+        html = viewer.save_html(tmp_path / "two.html").read_text()
+    commands = _html_commands(html)
+    (animation,) = [c for c in commands if c["type"] == "set_animation"]
+    roots = {a["path"].split("/")[2] for a in animation["animations"]}
+    assert roots == {"first", "second"}
+
+
+@pytest.mark.slow
+def test_animated_sequence_renders_its_postures_in_chromium(talos, tmp_path):
+    """In Chromium, the animation ends in the last posture, rendered as a
+    static scene of that posture is (mirrored meshes included).
+
+    Criterion: the page animating q_a -> q_b differs from the static
+    q_b page on fewer than 0.05% of the pixels, and from the static q_a
+    page on more than 1%.
+    """
+    if not CHROMIUM.exists():
+        pytest.skip(
+            f"{CHROMIUM} not found: install it with "
+            "`apt-get update && apt-get install -y chromium`"
+        )
+    import matplotlib.image
+
+    q_a = talos.postures["half_sitting"].copy()
+    q_b = q_a.copy()
+    for joint, change in (
+        ("arm_right_2_joint", -0.8),
+        ("arm_right_4_joint", -0.8),
+        ("leg_right_1_joint", 0.4),
+    ):
+        q_b[talos.model.joints[talos.model.getJointId(joint)].idx_q] += change
+    q_b[0] += 0.1
+    camera = {"position": (2.0, -2.5, 1.3), "target": (0.0, 0.0, 0.8)}
+    pages = {}
+    for key, draw in (
+        ("a", lambda v: v.add_robot(q_a)),
+        ("b", lambda v: v.add_robot(q_b)),
+        (
+            "animated",
+            lambda v: v.add_sequence(
+                [q_a, q_b],
+                name="posture",
+                frames_per_posture=1,
+                transition_frames=1,
+            ),
+        ),
+    ):
+        with SceneViewer(talos) as viewer:
+            draw(viewer)
+            viewer.set_camera(**camera)
+            pages[key] = viewer.save_html(tmp_path / f"{key}.html")
+    # While an animation plays, --virtual-time-budget only runs out with
+    # --run-all-compositor-stages-before-draw (the animation lasts 67 ms
+    # of the 3 s of virtual time).
+    jobs = {
+        key: subprocess.Popen(
+            [
+                str(CHROMIUM),
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--no-first-run",
+                "--disable-background-networking",
+                f"--user-data-dir={tmp_path / f'profile_{key}'}",
+                f"--screenshot={tmp_path / f'{key}.png'}",
+                "--window-size=800,600",
+                "--run-all-compositor-stages-before-draw",
+                "--virtual-time-budget=3000",
+                page.as_uri(),
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        for key, page in pages.items()
+    }
+    for job in jobs.values():
+        assert job.wait(timeout=120) == 0
+    images = {
+        key: matplotlib.image.imread(tmp_path / f"{key}.png")[..., :3]
+        for key in pages
+    }
+
+    def changed(x: str, y: str) -> float:
+        difference = np.abs(images[x] - images[y]).max(axis=2)
+        return float((difference > 0.02).mean())
+
+    assert changed("a", "b") > 0.01
+    assert changed("animated", "b") < 5e-4
+    assert changed("animated", "a") > 0.01
