@@ -1,0 +1,161 @@
+"""Posture framework timings: cold ``posegen solve`` and warm re-solves.
+
+Two targets of the posture-framework issue, each against a baseline run
+in the same script:
+
+* **cold**: ``posegen solve examples/talos_feet_hand.json --robust``
+  (self-collision, robust, end to end in a new process) within 2x of a
+  new process that merely imports Pinocchio and loads talos with its
+  collision meshes (``pin.buildModelsFromUrdf``). Both run alternately as
+  subprocesses; medians of the wall times.
+* **warm**: in one process, after a first posture, a second posture for
+  a new contact placement (the right hand moved by up to 5 cm) in at
+  most 0.25 s: ``problem.with_parameters(targets=...)`` (new region,
+  environment and reference, same compiled solver) and
+  ``solve_posture(moved, warm_start=previous)`` (primal and dual start).
+  The baseline is a cold build and solve of the same posture.
+
+Run: ``.venv/bin/python benchmarks/bench_framework.py [--quick]``.
+"""
+
+from __future__ import annotations
+
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from common import print_rows, quick_flag, row, write_json
+
+from posegen.scenario import load_scenario
+from posegen.solve import solve_posture
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "examples" / "talos_feet_hand.json"
+COLD_RATIO_TARGET = 2.0  # [-]
+WARM_TARGET = 0.25  # [s]
+
+BASELINE = """
+import pinocchio as pin
+from robots.loader import example_robot_data_share
+share = example_robot_data_share()
+pin.buildModelsFromUrdf(
+    str(share / "example-robot-data/robots/talos_data/robots/"
+        "talos_reduced.urdf"),
+    package_dirs=[str(share)],
+    root_joint=pin.JointModelFreeFlyer(),
+)
+"""
+
+
+def _wall(command: list[str]) -> float:
+    """Wall time of a subprocess [s] (raises if it fails)."""
+    start = time.perf_counter()
+    subprocess.run(command, check=True, capture_output=True, cwd=ROOT)
+    return time.perf_counter() - start
+
+
+def cold(runs: int) -> dict[str, Any]:
+    """Alternate the CLI solve and the baseline; medians [s]."""
+    python = sys.executable
+    solve, load = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        out = str(Path(tmp) / "posture.json")
+        command = [python, "-m", "posegen.cli", "solve", str(SCENARIO)]
+        command += ["--robust", "--out", out]
+        _wall(command)  # fills the on-disk fit caches
+        for _ in range(runs):
+            load.append(_wall([python, "-c", BASELINE]))
+            solve.append(_wall(command))
+    return {
+        "solve_s": statistics.median(solve),
+        "load_s": statistics.median(load),
+        "ratio": statistics.median(solve) / statistics.median(load),
+        "runs": runs,
+    }
+
+
+def warm(count: int, seed: int = 0) -> dict[str, Any]:
+    """Re-solves for moved hand placements, and cold solves of the same."""
+    scenario = load_scenario(SCENARIO)
+    problem = scenario.build(robust=True)
+    previous = solve_posture(problem)
+    rng = np.random.default_rng(seed)
+    warm_times, warm_iterations, cold_times, cold_iterations = [], [], [], []
+    setup = 0.0
+    for _ in range(count):
+        targets = list(problem.targets)
+        hand = targets[-1]
+        moved = pin.SE3(hand.placement)
+        moved.translation = moved.translation + rng.uniform(-0.05, 0.05, 3)
+        targets[-1] = replace(hand, placement=moved)
+        start = time.perf_counter()
+        again = problem.with_parameters(targets=targets)
+        solution = solve_posture(again, warm_start=previous)
+        warm_times.append(time.perf_counter() - start)
+        warm_iterations.append(solution.iterations)
+        setup += solution.setup_time_s
+        previous = solution
+        start = time.perf_counter()
+        # A new problem (its own solver) for the same contacts.
+        fresh = scenario.build(robust=True).with_parameters(targets=targets)
+        cold_solution = solve_posture(fresh)
+        cold_times.append(time.perf_counter() - start)
+        cold_iterations.append(cold_solution.iterations)
+    return {
+        "warm_median_s": statistics.median(warm_times),
+        "warm_iterations": statistics.median(warm_iterations),
+        "warm_setup_s": setup,
+        "cold_median_s": statistics.median(cold_times),
+        "cold_iterations": statistics.median(cold_iterations),
+        "count": count,
+    }
+
+
+def main(quick: bool = False) -> dict[str, Any]:
+    """Run both measurements and write ``bench_framework.json``."""
+    cold_result = cold(2 if quick else 5)
+    warm_result = warm(3 if quick else 10)
+    rows = [
+        row(
+            "cold posegen solve / import+load talos",
+            cold_result["ratio"],
+            "-",
+            target=COLD_RATIO_TARGET,
+            note=(
+                f"solve {cold_result['solve_s']:.2f} s, load "
+                f"{cold_result['load_s']:.2f} s (medians)"
+            ),
+        ),
+        row(
+            "warm re-solve, hand moved <= 5 cm",
+            warm_result["warm_median_s"],
+            "s",
+            target=WARM_TARGET,
+            note=(
+                f"{warm_result['warm_iterations']:.0f} it; cold build+solve "
+                f"{warm_result['cold_median_s']:.2f} s, "
+                f"{warm_result['cold_iterations']:.0f} it"
+            ),
+        ),
+    ]
+    result = {
+        "script": "bench_framework",
+        "quick": quick,
+        "cold": cold_result,
+        "warm": warm_result,
+        "rows": rows,
+    }
+    write_json("bench_framework", result)
+    print_rows("Posture framework", rows)
+    return result
+
+
+if __name__ == "__main__":
+    main(quick_flag(__doc__ or ""))
