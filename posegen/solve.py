@@ -56,6 +56,7 @@ RESIDUAL_STATUSES: frozenset[str] = frozenset(
 FAR_START_OPTIONS: Mapping[str, Any] = {
     "warm_start_init_point": "no",
     "mu_init": 0.1,
+    "mu_strategy": "monotone",
 }
 
 #: Contact error of the start posture [m] beyond which a phase-one solve
@@ -72,11 +73,13 @@ DEFAULT_FEASIBILITY_TOL: float = 1e-7
 
 #: IPOPT defaults used here (overridable per call). The start point is
 #: taken as given (``warm_start_init_point``, bound pushes of 1e-6) with
-#: a small initial barrier: the reference posture or a previous posture
-#: is close to the solution, and one solver then serves cold and warm
-#: (primal-dual) starts. Measured on the four talos examples (static and
-#: robust, 2 cores): 14-42 iterations instead of 28-75 with IPOPT's
-#: defaults (mu_init 0.1, pushes 1e-2).
+#: a small initial barrier and IPOPT's adaptive barrier update: the
+#: reference posture or a previous posture is close to the solution, and
+#: one solver then serves cold and warm (primal-dual) starts. Measured on
+#: the four talos examples (static and robust, 2 cores): 7-45 iterations
+#: (14-42 with the monotone barrier, 28-75 with IPOPT's defaults:
+#: mu_init 0.1, pushes 1e-2); warm re-solves after a 5 cm hand move, 6-12
+#: iterations (15-19 monotone).
 DEFAULT_IPOPT_OPTIONS: Mapping[str, Any] = {
     "print_level": 0,
     "sb": "yes",
@@ -88,6 +91,7 @@ DEFAULT_IPOPT_OPTIONS: Mapping[str, Any] = {
     "warm_start_bound_push": 1e-6,
     "warm_start_mult_bound_push": 1e-6,
     "mu_init": 1e-4,
+    "mu_strategy": "adaptive",
 }
 
 

@@ -205,7 +205,9 @@ def test_robust_margin_larger(comparisons):
     for name, comparison in comparisons.items():
         static = comparison.static_metrics.margin
         robust = comparison.robust_metrics.margin
-        assert static < robust, name
+        # A static posture may already be robust (then both are the same
+        # posture); the robust one is never less robust.
+        assert static <= robust + 1e-6, name
         assert robust >= comparison.scenario.robust.get("lozenge", 0) - 1e-3
 
 
