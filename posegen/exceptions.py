@@ -125,6 +125,8 @@ class PostureSolveError(PosegenError):
         #: The posture problem of the failed solve (with its active set),
         #: when known.
         self.problem: Any = None
+        #: The last iterate (decision vector of ``problem``), when known.
+        self.x: Any = None
         if self.details:
             worst = "violated: " + "; ".join(
                 f"{group} {value:.3g} at {where}"

@@ -445,6 +445,7 @@ def _solve_active_set(
                 [worst],
             )
             error.problem = current
+            error.x = solution.x
             raise error
         logger.debug(
             "active set: %d collision and %d environment pairs added",
@@ -463,6 +464,7 @@ def _solve_active_set(
         [worst],
     )
     error.problem = current
+    error.x = solution.x
     raise error
 
 
@@ -596,13 +598,16 @@ def _check_meshes(
         if depth > tol:
             violations = dict(solution.violations)
             violations[group] = depth
-            raise PostureSolveError(
+            error = PostureSolveError(
                 "Mesh_Penetration",
                 iterations,
                 group,
                 violations,
                 [(group, depth, where)],
             )
+            error.problem = problem
+            error.x = solution.x
+            raise error
 
 
 def _with_relaxation(
@@ -628,6 +633,7 @@ def _with_relaxation(
         relaxation,
     )
     diagnosed.problem = error.problem
+    diagnosed.x = error.x
     return diagnosed
 
 
@@ -766,13 +772,16 @@ def _solve_once(
         logger.info(
             "posture solve failed: %s after %d iterations", status, iterations
         )
-        raise PostureSolveError(
+        error = PostureSolveError(
             status,
             iterations,
             details[0][0] if details else None,
             violations,
             details,
         )
+        error.problem = problem
+        error.x = x
+        raise error
     accepted_by = "status" if succeeded else "residuals"
     if not succeeded:
         logger.info(

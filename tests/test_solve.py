@@ -260,3 +260,27 @@ def test_unreachable_contact_raises():
     assert error.relaxation is not None
     assert error.relaxation["contact"] > 0.1  # [m]
     assert "elastic re-solve: feasible only by relaxing" in str(error)
+
+
+def test_failure_carries_problem_and_last_iterate():
+    """A failed solve's error holds the problem and IPOPT's last point,
+    whose violation (recomputed here) is the one the error reports."""
+    robot = load_robot("talos")
+    targets = [
+        ContactTarget(robot.surface("left_foot"), pin.SE3.Identity(), 0.7),
+        ContactTarget(
+            robot.surface("right_hand"),
+            pin.SE3(np.eye(3), np.array([2.5, 0.0, 1.0])),
+            0.5,
+        ),
+    ]
+    problem = build_posture_problem(
+        robot, targets, formulation="direct", ground=False
+    )
+    with pytest.raises(PostureSolveError) as info:
+        solve_posture(problem, max_iter=40, diagnose=False)
+    error = info.value
+    assert error.problem is not None and error.x is not None
+    assert error.x.shape == (error.problem.nx,)
+    group, value, _ = error.details[0]
+    assert error.problem.violations(error.x)[group] == pytest.approx(value)
