@@ -34,7 +34,11 @@ def posture_to_dict(
         in the world frame applied by the environment on the robot, the
         ``robust_region/region-v1`` object of the CoM constraint (``null``
         in the direct formulation), and the obstacles of the environment
-        (:func:`posegen.environment.obstacle_to_dict`).
+        (:func:`posegen.environment.obstacle_to_dict`); ``time_s`` is
+        IPOPT's wall time [s], ``build_time_s`` the problem's composition
+        and ``setup_time_s`` the solver creation in the solving call [s];
+        ``residuals`` the largest violation of each constraint group (NLP
+        units) and ``cost_terms`` each cost block's value.
     """
     problem = solution.problem
     robot = problem.robot
@@ -100,6 +104,10 @@ def posture_to_dict(
         "max_torque_ratio": float(np.max(np.abs(tau[mask]) / effort[mask])),
         "iterations": solution.iterations,
         "time_s": solution.time_s,
+        "build_time_s": solution.build_time_s,
+        "setup_time_s": solution.setup_time_s,
+        "residuals": {k: float(v) for k, v in solution.violations.items()},
+        "cost_terms": solution.cost_terms,
     }
 
 

@@ -55,7 +55,7 @@ def _untimed(document):
         return {
             key: _untimed(value)
             for key, value in document.items()
-            if key not in ("time_s", "timings")
+            if key not in ("time_s", "timings", "build_time_s", "setup_time_s")
         }
     return document
 
