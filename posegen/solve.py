@@ -50,9 +50,8 @@ RESIDUAL_STATUSES: frozenset[str] = frozenset(
     }
 )
 
-#: IPOPT options of the solves that start far from feasibility (the
-#: phase-one and elastic problems): IPOPT's own initial point and
-#: barrier.
+#: IPOPT options of the elastic problem, which starts far from
+#: feasibility: IPOPT's own initial point and barrier.
 FAR_START_OPTIONS: Mapping[str, Any] = {
     "warm_start_init_point": "no",
     "mu_init": 0.1,
@@ -480,40 +479,31 @@ def _far_from_contacts(problem: PostureProblem, threshold: float) -> bool:
 
 
 def _phase_one(problem: PostureProblem, options: dict[str, Any]) -> np.ndarray:
-    """Solve without the collision and environment rows.
+    r"""Solve without the collision and environment rows.
+
+    The problem's own solver is used, with the bounds of those rows
+    opened to :math:`(-\infty, \infty)` and the separating planes held
+    (no second solver to create).
 
     Returns:
         The decision vector reached (the start itself if IPOPT fails: the
         full solve then reports the failure).
     """
-    options = {**options, **FAR_START_OPTIONS}
-    key = "phase one" + repr(sorted(options.items()))
-    rows = np.concatenate(
-        [
-            np.arange(start, stop)
-            for name, start, stop in problem.groups
-            if name not in ("collision", "environment")
-        ]
-    ).astype(int)
-    solver = problem._functions.get(key)
-    if solver is None:
-        nlp = _nlp(problem)
-        nlp["g"] = problem.constraints[rows.tolist()]
-        solver = _ipopt("phase_one", nlp, options)
-        problem._functions[key] = solver
+    solver = _solver(problem, options)
+    lbg = np.array(problem.lbg)
+    ubg = np.array(problem.ubg)
+    for name, start, stop in problem.groups:
+        if name in ("collision", "environment"):
+            lbg[start:stop] = -np.inf
+            ubg[start:stop] = np.inf
     x0 = problem.initial_guess()
     lbx = np.array(problem.lbx)
     ubx = np.array(problem.ubx)
-    # Separating planes appear in no kept row: hold them.
+    # Separating planes appear in no bounded row: hold them.
     planes = slice(problem.n_base_variables, problem.nx)
     lbx[planes] = ubx[planes] = x0[planes]
     result = solver(
-        x0=x0,
-        p=problem.p_value,
-        lbx=lbx,
-        ubx=ubx,
-        lbg=problem.lbg[rows],
-        ubg=problem.ubg[rows],
+        x0=x0, p=problem.p_value, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg
     )
     x = np.asarray(result["x"], dtype=float).reshape(-1)
     if not solver.stats().get("success", False):

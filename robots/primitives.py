@@ -67,7 +67,6 @@ import coal
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
-from scipy.optimize import minimize
 from scipy.spatial import ConvexHull, QhullError
 
 from .collision import hull_geometry, hull_vertices
@@ -336,6 +335,8 @@ def _enclosing_circle_center(points_2d: np.ndarray) -> np.ndarray:
 
     def radius(center: np.ndarray) -> float:
         return float(np.max(np.linalg.norm(points_2d - center, axis=1)))
+
+    from scipy.optimize import minimize  # lazy: 0.3 s to import
 
     result = minimize(
         radius,

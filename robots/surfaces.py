@@ -58,7 +58,6 @@ import coal
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
-from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from .collision import hull_vertices
@@ -564,6 +563,8 @@ def _slab_footprint(
     normals, offsets = equations[:, :3], -equations[:, 3]
     norms = np.linalg.norm(normals, axis=1)
     # Chebyshev centre: max r s.t. normals x + r |normal| <= offsets.
+    from scipy.optimize import linprog  # lazy: 0.3 s to import
+
     result = linprog(
         c=[0.0, 0.0, 0.0, -1.0],
         A_ub=np.column_stack([normals, norms]),

@@ -31,7 +31,6 @@ from functools import cached_property
 import cdd
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from .exceptions import EmptyRegionError, GeometryError, InvalidInputError
@@ -652,6 +651,8 @@ def chebyshev_center(
     norms = np.linalg.norm(G, axis=1)
     cost = np.zeros(d + 1)
     cost[-1] = -1.0
+    from scipy.optimize import linprog  # lazy: 0.3 s to import
+
     result = linprog(
         cost,
         A_ub=np.hstack([G, norms[:, None]]),
