@@ -9,6 +9,8 @@ A scenario document::
      "robust": {"lozenge": 1.5},
      "collisions": true}
 
+``"robot"`` is a catalog name or the path of a robot description file
+(:func:`robots.load_robot_description`), relative to the scenario file.
 ``position`` [m] and ``rpy`` [rad] (roll, pitch, yaw as in
 ``pinocchio.rpy.rpyToMatrix``) place the surface frame in the world; its
 z axis is the contact normal into the robot. ``robust`` takes exactly one
@@ -56,6 +58,7 @@ from robots import (
     custom_surface,
     list_robots,
     load_robot,
+    load_robot_description,
 )
 from robust_region import accelerations as acc
 from robust_region.accelerations import AccelerationSet
@@ -125,7 +128,8 @@ class Scenario:
 
     Attributes:
         name: Label.
-        robot: Robot catalog name.
+        robot: Robot catalog name, or the absolute path of a robot
+            description file.
         reference_posture: Name of the reference posture.
         contacts: The contacts.
         robust: The parsed ``robust`` object (None if absent).
@@ -404,12 +408,15 @@ def _inline_surface(
         raise ScenarioError(key, str(exn)) from exn
 
 
-def parse_scenario(data: Any, *, name: str = "scenario") -> Scenario:
+def parse_scenario(
+    data: Any, *, name: str = "scenario", base_directory: str | Path = "."
+) -> Scenario:
     """Validate a scenario document.
 
     Args:
         data: The decoded JSON object.
         name: Default label when the document has no ``"name"``.
+        base_directory: Directory a robot description path is relative to.
 
     Returns:
         The scenario (the robot is not loaded).
@@ -425,12 +432,7 @@ def parse_scenario(data: Any, *, name: str = "scenario") -> Scenario:
     for key in ("robot", "contacts"):
         if key not in data:
             raise ScenarioError(key, "missing")
-    robot = data["robot"]
-    if not isinstance(robot, str) or robot not in list_robots():
-        raise ScenarioError(
-            "robot",
-            f"unknown robot {robot!r}; valid: {', '.join(list_robots())}",
-        )
+    robot = _parse_robot(data["robot"], Path(base_directory))
     reference = data.get("reference_posture", "half_sitting")
     if not isinstance(reference, str):
         raise ScenarioError("reference_posture", "expected a string")
@@ -471,6 +473,27 @@ def parse_scenario(data: Any, *, name: str = "scenario") -> Scenario:
             else _number(data["force_limit"], "force_limit", positive=True)
         ),
     )
+
+
+def _parse_robot(value: Any, base_directory: Path) -> str:
+    """A catalog name, or a description file made absolute and validated."""
+    if isinstance(value, str) and value in list_robots():
+        return value
+    if not isinstance(value, str) or Path(value).suffix not in (
+        ".json",
+        ".toml",
+    ):
+        raise ScenarioError(
+            "robot",
+            f"unknown robot {value!r}; valid: {', '.join(list_robots())}, "
+            "or a robot description file (.json, .toml)",
+        )
+    path = (base_directory / value).resolve()
+    try:
+        load_robot_description(path)
+    except RobotsError as exn:
+        raise ScenarioError("robot", str(exn)) from exn
+    return str(path)
 
 
 def _parse_environment(value: Any) -> Environment | None:
@@ -523,4 +546,4 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(
             "<file>", f"invalid JSON in {path}: {exn}"
         ) from exn
-    return parse_scenario(data, name=path.stem)
+    return parse_scenario(data, name=path.stem, base_directory=path.parent)

@@ -28,10 +28,10 @@ largest rectangle. They are built at the reference posture.
 * **Knees** (``left_knee``, ``right_knee``): the front (+x) of the shin
   link, restricted to a band just below the knee joint along the shin.
 
-icub is not in the catalog: its collision meshes (``icub_simple_collision_*``
-COLLADA files) load misplaced in Pinocchio/coal (thighs horizontal, feet
-turned by 90 degrees, lower legs overlapping by 7 cm at ``half_sitting``),
-so neither its sole surfaces nor its collision pairs can be trusted.
+Robots outside the catalog are described by a file read by
+:func:`robots.load_robot_description`, e.g. ``robots/descriptions/icub.json``
+for iCub, whose COLLADA meshes are ``Y_UP`` and load misplaced by 90 degrees
+unless corrected (:mod:`robots.collada`, applied to every robot).
 """
 
 from collections.abc import Mapping
@@ -105,29 +105,57 @@ class FaceSpec:
 
 @dataclass(frozen=True)
 class RobotDescription:
-    """Files and contact frames of one catalog robot.
+    """Files and contact frames of a humanoid.
+
+    Catalog robots are listed in this module; other robots are described
+    by a JSON or TOML file (:func:`robots.load_robot_description`) or built
+    in code. :mod:`robots.loader` resolves the file locations
+    (:func:`robots.loader.resolve_files`):
+
+    * ``urdf`` and ``srdf`` are absolute paths, ``package://<package>/...``
+      URIs looked up in ``package_dirs`` (else in example-robot-data's
+      ``share`` directory), or paths relative to ``base_directory`` (else to
+      example-robot-data's ``robots/`` directory, as in the catalog);
+    * with ``robot_descriptions`` set, ``urdf=None`` stands for the module's
+      ``URDF_PATH`` (see :mod:`robots.robot_descriptions_`).
 
     Attributes:
-        name: Catalog name, e.g. ``"talos"``.
-        urdf_relpath: URDF path relative to example-robot-data's ``robots/``
-            directory.
-        srdf_relpath: SRDF path relative to the same directory, or None when
-            the robot has no SRDF (then collision pairs are pruned from
-            adjacency and contacts at the reference posture).
+        name: Robot name, e.g. ``"talos"``.
+        urdf: URDF location (see above), or None to take it from the
+            ``robot_descriptions`` module.
+        srdf: SRDF location, or None when the robot has no SRDF (then
+            collision pairs are pruned from adjacency and contacts at the
+            reference posture, as for an SRDF disabling no pair).
         feet: Left and right foot surfaces.
         hands: Left and right hand contacts.
         palms: Left and right palm faces.
         forearms: Left and right forearm faces.
         knees: Left and right knee faces (front of the shin).
         standing_joints: Joint angles [rad] of a standing posture to build
-            when the SRDF has no ``half_sitting``; unlisted joints are at 0.
-            The base placement is then computed so both soles lie flat on
-            z = 0.
+            when the SRDF has no ``half_sitting``; unlisted joints are at 0
+            moved into their limits. The base placement is then computed so
+            both soles lie flat on z = 0, the feet pointing along +x.
+        postures: More named postures, as joint angles [rad], built like
+            ``standing_joints``.
+        package_dirs: Directories ``package://`` URIs are looked up in,
+            absolute or relative to ``base_directory``; empty for the
+            default (the URDF's parent directories, then example-robot-data's
+            ``share`` directory).
+        base_directory: Directory relative paths start from (the directory
+            of the description file), or None for example-robot-data's
+            ``robots/`` directory.
+        robot_descriptions: Name of a ``robot_descriptions`` module (e.g.
+            ``"icub_description"``) providing the URDF and package paths, or
+            None.
+        ignore_up_axis: Links whose COLLADA meshes are used as loaded, their
+            ``up_axis`` ignored (see :mod:`robots.collada`), because their
+            URDF origin already compensates it.
+        source: The description file, or None (catalog, or built in code).
     """
 
     name: str
-    urdf_relpath: str
-    srdf_relpath: str | None
+    urdf: str | None
+    srdf: str | None
     feet: tuple[FootSpec, FootSpec]
     hands: tuple[HandSpec, HandSpec]
     palms: tuple[FaceSpec, ...] = ()
@@ -136,11 +164,86 @@ class RobotDescription:
     standing_joints: Mapping[str, float] = field(
         default_factory=lambda: MappingProxyType({})
     )
+    postures: Mapping[str, Mapping[str, float]] = field(
+        default_factory=lambda: MappingProxyType({})
+    )
+    package_dirs: tuple[str, ...] = ()
+    base_directory: str | None = None
+    robot_descriptions: str | None = None
+    ignore_up_axis: tuple[str, ...] = ()
+    source: str | None = None
 
     @property
     def faces(self) -> tuple[FaceSpec, ...]:
         """All planar faces: palms, forearms and knees."""
         return self.palms + self.forearms + self.knees
+
+    def keyed_specs(
+        self,
+    ) -> tuple[tuple[str, FootSpec | HandSpec | FaceSpec], ...]:
+        """Every surface spec with its description-file key.
+
+        Returns:
+            ``(key, spec)`` pairs, e.g. ``("feet.left", FootSpec(...))``:
+            feet, hands, palms, forearms, then knees.
+        """
+        groups: tuple[
+            tuple[str, tuple[FootSpec | HandSpec | FaceSpec, ...]], ...
+        ] = (
+            ("feet", self.feet),
+            ("hands", self.hands),
+            ("palms", self.palms),
+            ("forearms", self.forearms),
+            ("knees", self.knees),
+        )
+        return tuple(
+            (f"{group}.{_side(index)}", spec)
+            for group, specs in groups
+            for index, spec in enumerate(specs)
+        )
+
+    @property
+    def urdf_relpath(self) -> str | None:
+        """The URDF location as written (alias of :attr:`urdf`)."""
+        return self.urdf
+
+    @property
+    def srdf_relpath(self) -> str | None:
+        """The SRDF location as written (alias of :attr:`srdf`)."""
+        return self.srdf
+
+    def key(self) -> tuple[object, ...]:
+        """Hashable value of the description's content (mappings sorted).
+
+        ``base_directory`` and ``source`` are left out: where relative
+        paths lead is told by the resolved files
+        (:func:`robots.loader.resolve_files`), which
+        :func:`robots.load_robot` caches on together with this key.
+
+        Returns:
+            A tuple equal for descriptions of equal content.
+        """
+        return (
+            self.name,
+            self.urdf,
+            self.srdf,
+            self.feet,
+            self.hands,
+            self.faces,
+            tuple(sorted(self.standing_joints.items())),
+            tuple(
+                (name, tuple(sorted(joints.items())))
+                for name, joints in sorted(self.postures.items())
+            ),
+            self.package_dirs,
+            self.robot_descriptions,
+            self.ignore_up_axis,
+        )
+
+
+def _side(index: int) -> str:
+    """Description-file key of the ``index``-th spec of a pair."""
+    return ("left", "right")[index] if index < 2 else str(index)
 
 
 #: Largest contact rectangles (length, width) [m]; the geometry may make
@@ -152,6 +255,17 @@ _KNEE_SIZE = (0.06, 0.04)
 #: The knee rectangle is taken from the top of the shin: this band [m]
 #: below the knee joint, along the shin.
 _KNEE_REGION = (0.0, 0.12)
+
+#: Default (size, region) of each kind of face of a description file.
+FACE_DEFAULTS: Mapping[
+    str, tuple[tuple[float, float], tuple[float, float] | None]
+] = MappingProxyType(
+    {
+        "palm": (_PALM_SIZE, None),
+        "forearm": (_FOREARM_SIZE, None),
+        "knee": (_KNEE_SIZE, _KNEE_REGION),
+    }
+)
 
 _UP = (0.0, 0.0, 1.0)
 _DOWN = (0.0, 0.0, -1.0)
@@ -199,8 +313,8 @@ _CATALOG: Mapping[str, RobotDescription] = MappingProxyType(
     {
         "g1": RobotDescription(
             name="g1",
-            urdf_relpath="g1_description/urdf/g1_29dof_rev_1_0.urdf",
-            srdf_relpath=None,
+            urdf="g1_description/urdf/g1_29dof_rev_1_0.urdf",
+            srdf=None,
             # No sole frame: the sole is the plane under the four contact
             # spheres of the ankle roll link.
             feet=(
@@ -258,8 +372,8 @@ _CATALOG: Mapping[str, RobotDescription] = MappingProxyType(
         ),
         "romeo": RobotDescription(
             name="romeo",
-            urdf_relpath="romeo_description/urdf/romeo.urdf",
-            srdf_relpath="romeo_description/srdf/romeo.srdf",
+            urdf="romeo_description/urdf/romeo.urdf",
+            srdf="romeo_description/srdf/romeo.srdf",
             feet=(
                 FootSpec("left_foot", "l_sole"),
                 FootSpec("right_foot", "r_sole"),
@@ -311,8 +425,8 @@ _CATALOG: Mapping[str, RobotDescription] = MappingProxyType(
         ),
         "talos": RobotDescription(
             name="talos",
-            urdf_relpath="talos_data/robots/talos_reduced.urdf",
-            srdf_relpath="talos_data/srdf/talos.srdf",
+            urdf="talos_data/robots/talos_reduced.urdf",
+            srdf="talos_data/srdf/talos.srdf",
             feet=(
                 FootSpec("left_foot", "left_sole_link"),
                 FootSpec("right_foot", "right_sole_link"),

@@ -34,15 +34,28 @@ class UnknownNameError(RobotsError):
         kind: What was looked up ("robot", "posture", "surface", ...).
         name: The name that was not found.
         valid: The valid names, sorted.
+        context: Where the name was given, or None.
     """
 
     kind = "name"
 
-    def __init__(self, name: str, valid: Iterable[str]) -> None:
+    def __init__(
+        self, name: str, valid: Iterable[str], context: str | None = None
+    ) -> None:
+        """Store the name, the valid names and where the name was given.
+
+        Args:
+            name: The name that was not found.
+            valid: The valid names.
+            context: Where the name was given (e.g. ``"key feet.left.frame
+                of icub.json"``), or None.
+        """
         self.name = name
         self.valid = tuple(sorted(valid))
+        self.context = context
+        where = "" if context is None else f" ({context})"
         super().__init__(
-            f"Unknown {self.kind} {name!r}; valid {self.kind}s are: "
+            f"Unknown {self.kind} {name!r}{where}; valid {self.kind}s are: "
             + ", ".join(repr(v) for v in self.valid)
         )
 
@@ -69,6 +82,12 @@ class UnknownFrameError(UnknownNameError):
     """A frame named in a robot description is not in the Pinocchio model."""
 
     kind = "frame"
+
+
+class UnknownJointError(UnknownNameError):
+    """A joint named in a robot description is not in the Pinocchio model."""
+
+    kind = "joint"
 
 
 class UnknownGeometryError(UnknownNameError):
@@ -146,4 +165,55 @@ class InvalidSurfaceError(RobotsError, ValueError):
         super().__init__(
             f"Surface {surface!r} has invalid {field} {value!r}: expected "
             f"{expected}"
+        )
+
+
+class InvalidRobotDescriptionError(RobotsError, ValueError):
+    """A robot description (file or object) has an invalid value.
+
+    It also derives from :class:`ValueError`.
+
+    Attributes:
+        key: Dotted path of the offending key, e.g. ``"hands.left.frame"``
+            (``"<file>"`` when the file itself cannot be read or decoded).
+        value: The offending value (None for a missing key).
+        expected: What a valid value looks like.
+        source: The description file, or None for a description built in
+            code.
+    """
+
+    def __init__(
+        self,
+        key: str,
+        value: object,
+        expected: str,
+        source: str | None = None,
+    ) -> None:
+        self.key = key
+        self.value = value
+        self.expected = expected
+        self.source = source
+        where = "robot description" if source is None else source
+        super().__init__(
+            f"{where}: key {key!r} has invalid value {value!r}: expected "
+            f"{expected}"
+        )
+
+
+class MissingDependencyError(RobotsError, ImportError):
+    """An optional dependency needed for a request is not installed.
+
+    It also derives from :class:`ImportError`.
+
+    Attributes:
+        package: Distribution name to install, e.g. ``"robot_descriptions"``.
+        needed_for: What the package is needed for.
+    """
+
+    def __init__(self, package: str, needed_for: str) -> None:
+        self.package = package
+        self.needed_for = needed_for
+        super().__init__(
+            f"{needed_for} needs the optional package {package!r}, which is "
+            f"not installed. Install it with `pip install {package}`."
         )

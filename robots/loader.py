@@ -1,12 +1,22 @@
-"""Load catalog humanoids into Pinocchio, with limits, postures and contacts.
+"""Load humanoids into Pinocchio, with limits, postures and contacts.
 
-:func:`load_robot` builds a :class:`RobotModel` from the files listed in
-:mod:`robots.catalog`, and caches it per name. Loading does the following:
+:func:`load_robot` builds a :class:`RobotModel` from a
+:class:`~robots.catalog.RobotDescription`: a catalog entry of
+:mod:`robots.catalog`, a description file (:mod:`robots.description`) or
+an object built in code, and caches it per resolved description (its
+content, the files it resolves to and their content hashes). Loading
+does the following:
 
-1. Locate example-robot-data's ``share`` directory from the installed
-   distribution's file list (no hard-coded path), and build the model with
-   a free-flyer root joint (``pin.JointModelFreeFlyer()``), passing the
-   ``share`` directory as package directory so ``package://`` URIs resolve.
+1. Resolve the files (:func:`resolve_files`): catalog paths are relative
+   to example-robot-data's ``robots/`` directory, whose ``share``
+   directory is located from the installed distribution's file list (no
+   hard-coded path); description files give absolute paths, paths
+   relative to the file or ``package://`` URIs, or a ``robot_descriptions``
+   module. Build the model with a free-flyer root joint
+   (``pin.JointModelFreeFlyer()``), passing the package directories so the
+   meshes' ``package://`` URIs resolve, and honour the ``up_axis`` of
+   COLLADA meshes (:mod:`robots.collada`). Check that every frame the
+   description names exists.
 2. Limits: position limits come from the URDF; the free-flyer translation
    gets +-inf and its quaternion [-1, 1]. Effort limits come from the URDF;
    the free-flyer rows are 0 (not actuated, see :attr:`RobotModel.actuated`).
@@ -17,51 +27,73 @@
    :attr:`RobotModel.unlimited_effort_joints` (romeo's fingers, for
    instance, have effort limit 0 in the URDF).
 3. Contact surfaces (:mod:`robots.surfaces`): both soles and both hands;
-   after step 4, the planar faces of the catalog (palms, forearms, knees),
-   measured on the collision geometry (the visual geometry for links that
-   have none, like g1's rubber hands) at the reference posture, since the
-   palms also support the fingers of child joints.
+   after step 4, the planar faces of the description (palms, forearms,
+   knees), measured on the collision geometry (the visual geometry for
+   links that have none, like g1's rubber hands) at the reference
+   posture, since the palms also support the fingers of child joints.
 4. Reference posture ``"half_sitting"``: the SRDF's where it has one,
-   otherwise (g1) the catalog's ``standing_joints`` with the base at the
-   origin. The SRDF postures do not all stand on z = 0 (romeo's base is at
-   z = 0 with its soles at z = -0.84 m; talos's soles are rolled by about
-   2 mrad and 0.4 mm above the sole links' origin), so every posture
-   is *flattened*: first a rigid correction of the base moves the mean sole
-   frame to z = 0 with zero roll and pitch (its x, y and yaw are kept), then
+   otherwise (g1) the description's ``standing_joints`` (other joints at
+   zero moved into their limits) with the base at the origin, turned
+   about the vertical so the feet point along +x (:func:`face_forward`);
+   the description's other ``postures`` are built the same way. The SRDF
+   postures do not all stand on z = 0 (romeo's base is at z = 0 with its
+   soles at z = -0.84 m; talos's soles are rolled by about 2 mrad and
+   0.4 mm above the sole links' origin), so every posture is *flattened*:
+   first a rigid correction of the base moves the mean sole frame to
+   z = 0 with zero roll and pitch (its x, y and yaw are kept), then
    Gauss-Newton iterations on the base and all joints, with minimum-norm
    steps, bring both sole surfaces exactly flat onto z = 0 (each sole keeps
    its x, y and yaw). The corrections are logged.
 5. Collision pairs between geometry objects on different joints: all pairs,
-   minus those the SRDF disables; without an SRDF, minus the pairs of
-   geometries on adjacent joints (parent and child) and the pairs closer
-   than :data:`TOUCH_DISTANCE` at the reference posture. For every robot,
-   pairs still penetrating at the reference posture are also removed, with
-   a warning, so that the reference posture is collision free on the
-   convex hulls (:mod:`robots.collision`).
+   minus those the SRDF disables; without an SRDF, or with one disabling
+   no pair (iCub's), minus the pairs of geometries on adjacent joints
+   (parent and child) and the pairs closer than :data:`TOUCH_DISTANCE` at
+   the reference posture. For every robot, pairs still penetrating at the
+   reference posture are also removed, with a warning, so that the
+   reference posture is collision free on the convex hulls
+   (:mod:`robots.collision`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import hashlib
 import importlib.metadata
 import logging
-from collections.abc import Mapping
+import os
+import threading
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
+from typing import NamedTuple
+from xml.etree import ElementTree
 
 import coal
 import numpy as np
 import pinocchio as pin
 
-from .catalog import RobotDescription, get_description
+from .catalog import RobotDescription, get_description, list_robots
+from .collada import correct_up_axes
 from .collision import hull_geometry, pair_distances
+from .description import (
+    DESCRIPTION_SUFFIXES,
+    load_robot_description,
+    shipped_descriptions,
+)
 from .exceptions import (
+    InvalidRobotDescriptionError,
     PostureAdjustmentError,
     RobotDataNotFoundError,
+    UnknownFrameError,
+    UnknownJointError,
     UnknownPostureError,
+    UnknownRobotError,
     UnknownSurfaceError,
 )
+from .robot_descriptions_ import PREFIX as ROBOT_DESCRIPTIONS_PREFIX
+from .robot_descriptions_ import module_paths
 from .surfaces import (
     ContactSurface,
     foot_surface,
@@ -85,6 +117,9 @@ REFERENCE_POSTURE = "half_sitting"
 _MISSING_EFFORT = 1e300
 
 _PACKAGE_XML = "share/example-robot-data/package.xml"
+
+#: Scheme of the ROS package URIs resolved in the package directories.
+PACKAGE_URI = "package://"
 
 
 @functools.lru_cache(maxsize=None)
@@ -135,9 +170,13 @@ class RobotModel:
     and hashing are by identity.
 
     Attributes:
-        name: Catalog name.
-        urdf_relpath: URDF path relative to example-robot-data's ``robots/``.
-        srdf_relpath: SRDF path relative to the same directory, or None.
+        name: Robot name (catalog name or the description's ``name``).
+        description: The description the robot was built from; its
+            ``source`` is the description file, None for catalog robots.
+        urdf_path: The URDF file loaded (absolute).
+        srdf_path: The SRDF file loaded (absolute), or None.
+        package_dirs: Directories ``package://`` URIs were looked up in.
+        urdf_sha256: SHA-256 of the URDF file's content (hexadecimal).
         model: Kinematic and dynamic model, with a free-flyer root joint.
         collision_model: Collision geometry; its ``collisionPairs`` are the
             kept :attr:`collision_pairs`.
@@ -160,8 +199,11 @@ class RobotModel:
     """
 
     name: str
-    urdf_relpath: str
-    srdf_relpath: str | None
+    description: RobotDescription
+    urdf_path: Path
+    srdf_path: Path | None
+    package_dirs: tuple[Path, ...]
+    urdf_sha256: str
     model: pin.Model
     collision_model: pin.GeometryModel
     visual_model: pin.GeometryModel
@@ -174,6 +216,30 @@ class RobotModel:
     collision_pairs: tuple[tuple[str, str], ...]
     surfaces: Mapping[str, ContactSurface]
     hulls: tuple[coal.CollisionGeometry, ...]
+
+    @property
+    def source(self) -> str | None:
+        """The description file the robot came from (None: catalog/code)."""
+        return self.description.source
+
+    @property
+    def urdf_relpath(self) -> str:
+        """The URDF location as the description writes it.
+
+        Relative to example-robot-data's ``robots/`` directory for catalog
+        robots; the resolved :attr:`urdf_path` when the description takes
+        the URDF from ``robot_descriptions``.
+        """
+        if self.description.urdf is None:
+            return str(self.urdf_path)
+        return self.description.urdf
+
+    @property
+    def srdf_relpath(self) -> str | None:
+        """The SRDF location as the description writes it, or None."""
+        if self.description.srdf is None and self.srdf_path is not None:
+            return str(self.srdf_path)
+        return self.description.srdf
 
     def reference_posture(self, name: str = REFERENCE_POSTURE) -> np.ndarray:
         """Get a named posture.
@@ -441,33 +507,179 @@ def _srdf_postures(model: pin.Model, srdf_path: Path) -> dict[str, np.ndarray]:
     }
 
 
-def _standing_posture(
-    model: pin.Model, joints: Mapping[str, float]
+def _joint_configuration(
+    model: pin.Model,
+    joints: Mapping[str, float],
+    description: RobotDescription,
+    key: str,
 ) -> np.ndarray:
-    """Build a configuration from joint angles, others at neutral."""
+    """Build a configuration from joint angles, others at zero.
+
+    Unlisted joints are at zero (Pinocchio's neutral configuration) moved
+    into their position limits, since zero is outside some (iCub's elbows
+    start at 0.096 rad).
+
+    Args:
+        model: Pinocchio model.
+        joints: Angle [rad] (or position [m]) by joint name.
+        description: Robot description, for error messages.
+        key: Description key the angles come from, for error messages.
+
+    Returns:
+        The configuration (size ``nq``).
+
+    Raises:
+        UnknownJointError: If a joint is not in the model.
+        InvalidRobotDescriptionError: If a joint has more than one degree
+            of freedom, or an angle is outside the joint's limits.
+    """
     q = pin.neutral(model)
+    lower = np.asarray(model.lowerPositionLimit, dtype=float)
+    upper = np.asarray(model.upperPositionLimit, dtype=float)
+    for joint_id in range(2, model.njoints):  # after the free flyer
+        joint = model.joints[joint_id]
+        if joint.nq == 1:
+            index = joint.idx_q
+            q[index] = min(max(q[index], lower[index]), upper[index])
     for joint_name, angle in joints.items():
+        if not model.existJointName(joint_name):
+            raise UnknownJointError(
+                joint_name,
+                list(model.names)[2:],  # universe and the free flyer
+                _context(key, description),
+            )
         joint = model.joints[model.getJointId(joint_name)]
-        q[joint.idx_q] = angle
+        if joint.nq == 2 and joint.nv == 1:
+            # Continuous (unbounded revolute) joint: cos and sin.
+            q[joint.idx_q : joint.idx_q + 2] = np.cos(angle), np.sin(angle)
+            continue
+        if joint.nq != 1:
+            raise InvalidRobotDescriptionError(
+                f"{key}.{joint_name}",
+                angle,
+                "a joint with one degree of freedom "
+                f"({joint.shortname()} has {joint.nv})",
+                description.source,
+            )
+        index = joint.idx_q
+        if not lower[index] <= angle <= upper[index]:
+            raise InvalidRobotDescriptionError(
+                f"{key}.{joint_name}",
+                angle,
+                f"a value within the joint limits [{lower[index]:.6g}, "
+                f"{upper[index]:.6g}] [rad or m]",
+                description.source,
+            )
+        q[index] = angle
     return q
 
 
-def _build(description: RobotDescription) -> RobotModel:
-    """Build a robot from its description (uncached)."""
-    robots_dir = robots_directory()
-    urdf_path = robots_dir / description.urdf_relpath
-    if not urdf_path.is_file():
-        raise RobotDataNotFoundError(str(urdf_path))
-    srdf_path = None
-    if description.srdf_relpath is not None:
-        srdf_path = robots_dir / description.srdf_relpath
-        if not srdf_path.is_file():
-            raise RobotDataNotFoundError(str(srdf_path))
+def face_forward(
+    model: pin.Model,
+    q: np.ndarray,
+    feet: tuple[ContactSurface, ContactSurface],
+    tolerance: float = 1e-9,
+) -> np.ndarray:
+    """Turn a configuration about the vertical so the feet point along +x.
+
+    The base is rotated about the world z axis through the midpoint of the
+    soles so that the mean sole frame has zero yaw; configurations whose
+    yaw is within ``tolerance`` are returned unchanged. Postures built from
+    joint angles put the base frame at the origin, and some base frames
+    look backwards (iCub's ``root_link``).
+
+    Args:
+        model: Pinocchio model with a free-flyer root joint.
+        q: Configuration (size ``nq``).
+        feet: Left and right sole surfaces.
+        tolerance: Largest yaw left uncorrected [rad].
+
+    Returns:
+        The turned configuration (a copy).
+    """
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    left, right = (
+        data.oMf[model.getFrameId(foot.frame)] * foot.offset for foot in feet
+    )
+    half = pin.exp3(0.5 * pin.log3(left.rotation.T @ right.rotation))
+    rotation = left.rotation @ half
+    yaw = float(np.arctan2(rotation[1, 0], rotation[0, 0]))
+    q = np.array(q, dtype=float, copy=True)
+    if abs(yaw) <= tolerance:
+        return q
+    center = 0.5 * (left.translation + right.translation)
+    center[2] = 0.0
+    turn = pin.SE3(pin.utils.rpyToMatrix(0.0, 0.0, -yaw), np.zeros(3))
+    about_center = (
+        pin.SE3(np.eye(3), center) * turn * pin.SE3(np.eye(3), -center)
+    )
+    q[:7] = pin.SE3ToXYZQUAT(about_center * pin.XYZQUATToSE3(q[:7]))
+    return q
+
+
+def _context(key: str, description: RobotDescription) -> str:
+    """Where a description value comes from, for error messages."""
+    where = description.source or f"the description of {description.name!r}"
+    return f"key {key} of {where}"
+
+
+def _check_frames(model: pin.Model, description: RobotDescription) -> None:
+    """Check that every frame the description names exists.
+
+    Raises:
+        UnknownFrameError: Naming the frame and the description key.
+    """
+    frames = [f.name for f in model.frames]
+    for key, spec in description.keyed_specs():
+        if not model.existFrame(spec.frame):
+            raise UnknownFrameError(
+                spec.frame, frames, _context(f"{key}.frame", description)
+            )
+    for index, link in enumerate(description.ignore_up_axis):
+        if not model.existBodyName(link):
+            raise UnknownFrameError(
+                link, frames, _context(f"ignore_up_axis[{index}]", description)
+            )
+
+
+def _srdf_disables_pairs(srdf_path: Path) -> bool:
+    """Whether an SRDF has at least one ``disable_collisions`` element.
+
+    An SRDF without any (iCub's, whose only ones are commented out) says
+    nothing about collisions, so pairs are then pruned as without an SRDF.
+    """
+    try:
+        root = ElementTree.parse(srdf_path).getroot()
+    except (OSError, ElementTree.ParseError):
+        return True  # let Pinocchio report the problem
+    return next(root.iter("disable_collisions"), None) is not None
+
+
+def _build(description: RobotDescription, files: RobotFiles) -> RobotModel:
+    """Build a robot from its description and resolved files (uncached)."""
+    urdf_path, srdf_path = files.urdf, files.srdf
     model, collision_model, visual_model = pin.buildModelsFromUrdf(
         str(urdf_path),
-        package_dirs=[str(example_robot_data_share())],
+        package_dirs=[str(d) for d in files.package_dirs],
         root_joint=pin.JointModelFreeFlyer(),
     )
+    _check_frames(model, description)
+    skip_frames = {
+        model.getBodyId(link) for link in description.ignore_up_axis
+    }
+    for kind, geometry_model in (
+        ("collision", collision_model),
+        ("visual", visual_model),
+    ):
+        corrected = correct_up_axes(geometry_model, skip_frames)
+        if corrected:
+            logger.info(
+                "%s: %d %s meshes rotated to honour their COLLADA up_axis",
+                description.name,
+                len(corrected),
+                kind,
+            )
     lower, upper, effort, actuated, unlimited = _limits(
         model, description.name
     )
@@ -487,9 +699,23 @@ def _build(description: RobotDescription) -> RobotModel:
     )
 
     raw = _srdf_postures(model, srdf_path) if srdf_path is not None else {}
+    # Built (so validated) even when the SRDF has a half_sitting.
+    standing = _joint_configuration(
+        model, description.standing_joints, description, "standing_joints"
+    )
     if REFERENCE_POSTURE not in raw:
-        raw[REFERENCE_POSTURE] = _standing_posture(
-            model, description.standing_joints
+        raw[REFERENCE_POSTURE] = face_forward(model, standing, feet)
+    for posture_name, joints in description.postures.items():
+        key = f"postures.{posture_name}"
+        if posture_name in raw:
+            raise InvalidRobotDescriptionError(
+                key,
+                dict(joints),
+                "a posture name the SRDF does not define already",
+                description.source,
+            )
+        raw[posture_name] = face_forward(
+            model, _joint_configuration(model, joints, description, key), feet
         )
     postures = {}
     for posture_name, q_raw in raw.items():
@@ -526,19 +752,30 @@ def _build(description: RobotDescription) -> RobotModel:
         )
 
     hulls = tuple(hull_geometry(g) for g in collision_model.geometryObjects)
+    pairs_srdf = srdf_path
+    if srdf_path is not None and not _srdf_disables_pairs(srdf_path):
+        logger.info(
+            "%s: the SRDF disables no collision pair: pruning pairs as "
+            "without an SRDF (adjacent joints, contacts at the reference)",
+            description.name,
+        )
+        pairs_srdf = None
     pairs = _collision_pairs(
         model,
         collision_model,
         hulls,
         description,
-        srdf_path,
+        pairs_srdf,
         postures[REFERENCE_POSTURE],
     )
     actuated.setflags(write=False)
     return RobotModel(
         name=description.name,
-        urdf_relpath=description.urdf_relpath,
-        srdf_relpath=description.srdf_relpath,
+        description=description,
+        urdf_path=urdf_path,
+        srdf_path=srdf_path,
+        package_dirs=files.package_dirs,
+        urdf_sha256=files.urdf_sha256,
         model=model,
         collision_model=collision_model,
         visual_model=visual_model,
@@ -554,21 +791,291 @@ def _build(description: RobotDescription) -> RobotModel:
     )
 
 
-@functools.lru_cache(maxsize=None)
-def load_robot(name: str) -> RobotModel:
-    """Load a catalog humanoid (cached per name).
+class RobotFiles(NamedTuple):
+    """The files a description resolves to on this machine.
 
-    Args:
-        name: Robot name, one of :func:`robots.list_robots`.
+    Attributes:
+        urdf: URDF file (absolute).
+        srdf: SRDF file (absolute), or None.
+        package_dirs: Directories ``package://`` URIs of the URDF are looked
+            up in, in order.
+        urdf_sha256: SHA-256 of the URDF's content (hexadecimal).
+        srdf_sha256: SHA-256 of the SRDF's content, or None.
+    """
 
-    Returns:
-        The loaded robot, shared between calls with the same name.
+    urdf: Path
+    srdf: Path | None
+    package_dirs: tuple[Path, ...]
+    urdf_sha256: str
+    srdf_sha256: str | None
+
+
+def _is_catalog_relative(description: RobotDescription, location: str) -> bool:
+    """Whether a location is relative to example-robot-data's ``robots/``."""
+    return (
+        description.base_directory is None
+        and not location.startswith(PACKAGE_URI)
+        and not Path(location).is_absolute()
+    )
+
+
+def _resolve_location(
+    description: RobotDescription,
+    key: str,
+    location: str,
+    search_dirs: Sequence[Path],
+) -> Path:
+    """Resolve a URDF or SRDF location of a description to an existing file.
 
     Raises:
-        UnknownRobotError: If ``name`` is not in the catalog.
-        RobotDataNotFoundError: If example-robot-data or one of the robot's
-            files is missing.
-        PostureAdjustmentError: If the reference posture cannot be made to
-            stand flat on z = 0.
+        RobotDataNotFoundError: If a catalog file of example-robot-data is
+            missing.
+        InvalidRobotDescriptionError: If another location does not resolve
+            to an existing file.
     """
-    return _build(get_description(name))
+    if _is_catalog_relative(description, location):
+        path = robots_directory() / location
+        if not path.is_file():
+            raise RobotDataNotFoundError(str(path))
+        return path
+    if location.startswith(PACKAGE_URI):
+        relative = location[len(PACKAGE_URI) :]
+        for directory in search_dirs:
+            if (directory / relative).is_file():
+                return (directory / relative).resolve()
+        raise InvalidRobotDescriptionError(
+            key,
+            location,
+            "a package:// URI of an existing file in one of the package "
+            "directories " + ", ".join(str(d) for d in search_dirs),
+            description.source,
+        )
+    path = Path(location).expanduser()
+    if not path.is_absolute():
+        assert description.base_directory is not None  # catalog handled
+        path = Path(description.base_directory) / path
+    if not path.is_file():
+        raise InvalidRobotDescriptionError(
+            key,
+            location,
+            f"an existing file (resolved to {path})",
+            description.source,
+        )
+    return path.resolve()
+
+
+def _example_robot_data_dirs() -> list[Path]:
+    """example-robot-data's ``share`` directory, if it is installed."""
+    try:
+        return [example_robot_data_share()]
+    except RobotDataNotFoundError:
+        return []
+
+
+def _sha256(path: Path) -> str:
+    """SHA-256 of a file's content (hexadecimal)."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def resolve_files(description: RobotDescription) -> RobotFiles:
+    """Resolve the files of a description on this machine.
+
+    URDF and SRDF locations are resolved as documented in
+    :class:`robots.catalog.RobotDescription`. The package directories of
+    the meshes are, in order: the description's ``package_dirs``, else
+    the URDF's parent directories (nearest first) and example-robot-data's
+    ``share`` directory; then those of the ``robot_descriptions`` module.
+
+    Args:
+        description: Robot description.
+
+    Returns:
+        The resolved files, with the hashes of their content.
+
+    Raises:
+        RobotDataNotFoundError: If example-robot-data or a catalog file is
+            missing.
+        InvalidRobotDescriptionError: If a location does not resolve to an
+            existing file, or the ``robot_descriptions`` module is unknown.
+        MissingDependencyError: If the description needs
+            ``robot_descriptions`` and it is not installed.
+    """
+    explicit = []
+    for index, directory in enumerate(description.package_dirs):
+        path = Path(directory).expanduser()
+        if not path.is_absolute():
+            if description.base_directory is None:
+                raise InvalidRobotDescriptionError(
+                    f"package_dirs[{index}]",
+                    directory,
+                    "an absolute directory (the description has no base "
+                    "directory)",
+                    description.source,
+                )
+            path = Path(description.base_directory) / path
+        if not path.is_dir():
+            raise InvalidRobotDescriptionError(
+                f"package_dirs[{index}]",
+                directory,
+                f"an existing directory (resolved to {path})",
+                description.source,
+            )
+        explicit.append(path.resolve())
+    if description.urdf is None and description.robot_descriptions is None:
+        raise InvalidRobotDescriptionError(
+            "urdf",
+            None,
+            "a URDF location, or a robot_descriptions module",
+            description.source,
+        )
+    module_dirs: list[Path] = []
+    module_srdf = None
+    if description.robot_descriptions is not None:
+        paths = module_paths(
+            description.robot_descriptions, description.source
+        )
+        urdf = paths.urdf
+        if not urdf.is_file():
+            raise InvalidRobotDescriptionError(
+                "robot_descriptions",
+                description.robot_descriptions,
+                f"a module whose URDF_PATH exists (not {urdf})",
+                description.source,
+            )
+        module_dirs = list(paths.package_dirs)
+        module_srdf = paths.srdf
+    uri_dirs = (explicit or _example_robot_data_dirs()) + module_dirs
+    if description.urdf is not None:
+        urdf = _resolve_location(
+            description, "urdf", description.urdf, uri_dirs
+        )
+    srdf = None
+    if description.srdf is not None:
+        srdf = _resolve_location(
+            description, "srdf", description.srdf, uri_dirs
+        )
+    elif module_srdf is not None and module_srdf.is_file():
+        srdf = module_srdf
+    if explicit:
+        package_dirs = explicit
+    elif description.urdf is not None and _is_catalog_relative(
+        description, description.urdf
+    ):
+        package_dirs = [example_robot_data_share()]
+    else:
+        package_dirs = list(urdf.parents) + _example_robot_data_dirs()
+    package_dirs = list(dict.fromkeys(package_dirs + module_dirs))
+    return RobotFiles(
+        urdf=urdf,
+        srdf=srdf,
+        package_dirs=tuple(package_dirs),
+        urdf_sha256=_sha256(urdf),
+        srdf_sha256=None if srdf is None else _sha256(srdf),
+    )
+
+
+#: Loaded robots, by description content and resolved files.
+_ROBOTS: dict[tuple[object, ...], RobotModel] = {}
+_ROBOTS_LOCK = threading.Lock()
+
+
+def _description_of(
+    robot: str | os.PathLike[str] | RobotDescription,
+) -> RobotDescription:
+    """The description a :func:`load_robot` argument names."""
+    if isinstance(robot, RobotDescription):
+        return robot
+    if isinstance(robot, os.PathLike):
+        return load_robot_description(robot)
+    if not isinstance(robot, str):
+        raise TypeError(
+            "load_robot takes a catalog name, a description file path or "
+            f"a RobotDescription, not {type(robot).__name__}"
+        )
+    if robot in list_robots():
+        return get_description(robot)
+    if robot.startswith(ROBOT_DESCRIPTIONS_PREFIX):
+        return _robot_descriptions_description(
+            robot[len(ROBOT_DESCRIPTIONS_PREFIX) :]
+        )
+    if Path(robot).suffix.lower() in DESCRIPTION_SUFFIXES:
+        return load_robot_description(robot)
+    raise UnknownRobotError(
+        robot,
+        list_robots(),
+        "not a robot description file (.json, .toml) or "
+        f"'{ROBOT_DESCRIPTIONS_PREFIX}<module>' either",
+    )
+
+
+def _robot_descriptions_description(module: str) -> RobotDescription:
+    """The known description of a ``robot_descriptions`` module's robot.
+
+    The contact frames come from the catalog or shipped description whose
+    name is the module name without its ``_description`` suffix; the files
+    come from the module.
+
+    Raises:
+        UnknownRobotError: If no known description has that name.
+    """
+    name = module.removesuffix("_description")
+    known = dict.fromkeys(list_robots()) | dict(shipped_descriptions())
+    if name not in known:
+        raise UnknownRobotError(
+            name,
+            known,
+            f"no known contact frames for robot_descriptions module "
+            f"{module!r}: write a description file with "
+            f'"robot_descriptions": "{module}"',
+        )
+    path = known[name]
+    base = (
+        get_description(name) if path is None else load_robot_description(path)
+    )
+    return dataclasses.replace(
+        base, urdf=None, srdf=None, package_dirs=(), robot_descriptions=module
+    )
+
+
+def load_robot(
+    robot: str | os.PathLike[str] | RobotDescription,
+) -> RobotModel:
+    """Load a humanoid (cached per resolved description).
+
+    Args:
+        robot: One of
+
+            * a catalog name, one of :func:`robots.list_robots`;
+            * a description file path (``.json`` or ``.toml``, a string or
+              a :class:`~pathlib.Path`; see :mod:`robots.description`);
+            * ``"robot_descriptions:<module>"``, e.g.
+              ``"robot_descriptions:icub_description"``: the URDF of that
+              ``robot_descriptions`` module with the contact frames of the
+              catalog or shipped description of the same robot;
+            * a :class:`~robots.catalog.RobotDescription`.
+
+    Returns:
+        The loaded robot, shared between calls resolving to the same
+        description, files and file contents.
+
+    Raises:
+        UnknownRobotError: If a name is neither in the catalog nor a
+            description file.
+        InvalidRobotDescriptionError: If a description is invalid, or a
+            file it names is missing.
+        UnknownFrameError: If a description names a frame the URDF lacks.
+        UnknownJointError: If a posture names a joint the URDF lacks.
+        MissingDependencyError: If ``robot_descriptions`` is needed and not
+            installed.
+        RobotDataNotFoundError: If example-robot-data or one of the catalog
+            files is missing.
+        PostureAdjustmentError: If a posture cannot be made to stand flat
+            on z = 0.
+    """
+    description = _description_of(robot)
+    files = resolve_files(description)
+    key = (description.key(), files)
+    with _ROBOTS_LOCK:
+        if key not in _ROBOTS:
+            _ROBOTS[key] = _build(description, files)
+        return _ROBOTS[key]

@@ -452,7 +452,7 @@ def polytope_cache_key(
     Returns:
         Hexadecimal SHA-256 of :data:`POLYTOPE_FIT_VERSION`, the
         parameters, the start DOPs and :func:`robots.primitives.cache_key`
-        (robot name, URDF path and every geometry object).
+        (robot name, URDF content hash and every geometry object).
     """
     digest = hashlib.sha256()
     digest.update(

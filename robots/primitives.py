@@ -45,8 +45,11 @@ the bounding box of the projections and scores pieces with a lower bound
 of the excess (largest violation of the hull's facet inequalities).
 
 Fitting talos takes several seconds, so fitted capsules are cached on disk
-(:func:`cache_directory`), keyed by a hash of the robot's URDF path, its
-collision geometry, the fitting parameters and :data:`FIT_VERSION`.
+(:func:`cache_directory`), keyed by a hash of the robot's name, the
+content of its URDF, its collision geometry (as loaded, after any
+correction), the fitting parameters and :data:`FIT_VERSION`: two robots,
+or two versions of one URDF, never share an entry, while the key does
+not depend on where the files are installed.
 :func:`primitive_excess` measures excess and containment independently of
 the fitting, for tests and reports.
 """
@@ -882,14 +885,15 @@ def cache_key(
 
     Returns:
         Hexadecimal SHA-256 of :data:`FIT_VERSION`, the fitting
-        parameters, the robot's name and URDF path, and each geometry
-        object's name, parent joint, placement and geometry (hull vertices
-        or primitive dimensions).
+        parameters, the robot's name and the SHA-256 of its URDF's content
+        (:attr:`robots.RobotModel.urdf_sha256`), and each geometry object's
+        name, parent joint, placement and geometry (hull vertices or
+        primitive dimensions).
     """
     digest = hashlib.sha256()
     digest.update(
         f"{FIT_VERSION}|{target_excess!r}|{max_parts}|{CYLINDER_SIDES}|"
-        f"{robot.name}|{robot.urdf_relpath}".encode()
+        f"{robot.name}|{robot.urdf_sha256}".encode()
     )
     for geometry_object in robot.collision_model.geometryObjects:
         geometry = geometry_object.geometry
