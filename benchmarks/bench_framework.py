@@ -118,10 +118,63 @@ def warm(count: int, seed: int = 0) -> dict[str, Any]:
     }
 
 
+def sequence() -> dict[str, Any]:
+    """The step-climbing example: chained (warm) versus each step cold."""
+    import importlib.util
+
+    from posegen.problem import build_posture_problem
+    from posegen.sequence import solve_sequence
+    from robots import load_robot
+    from robust_region.accelerations import lozenge
+
+    spec = importlib.util.spec_from_file_location(
+        "talos_step_sequence", ROOT / "examples" / "talos_step_sequence.py"
+    )
+    assert spec is not None and spec.loader is not None
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    robot = load_robot("talos")
+    steps, environment = example.climbing_steps(robot)
+    G = lozenge(example.G_RADIUS)
+    start = time.perf_counter()
+    results = solve_sequence(
+        robot, steps, accelerations=G, environment=environment, collisions=True
+    )
+    chained = time.perf_counter() - start
+    cold_times = []
+    for step in steps:
+        start = time.perf_counter()
+        problem = build_posture_problem(
+            robot,
+            step.targets,
+            accelerations=G,
+            environment=environment,
+            collisions=True,
+        )
+        solve_posture(problem)
+        cold_times.append(time.perf_counter() - start)
+    return {
+        "chained_s": chained,
+        "cold_s": sum(cold_times),
+        "steps": [
+            {
+                "name": r.step.name,
+                "margin": r.margin,
+                "iterations": r.solution.iterations,
+                "wall_s": r.wall_time_s,
+                "reused": r.reused,
+                "cold_s": t,
+            }
+            for r, t in zip(results, cold_times)
+        ],
+    }
+
+
 def main(quick: bool = False) -> dict[str, Any]:
-    """Run both measurements and write ``bench_framework.json``."""
+    """Run the measurements and write ``bench_framework.json``."""
     cold_result = cold(2 if quick else 5)
     warm_result = warm(3 if quick else 10)
+    sequence_result = sequence()
     rows = [
         row(
             "cold posegen solve / import+load talos",
@@ -144,12 +197,26 @@ def main(quick: bool = False) -> dict[str, Any]:
                 f"{warm_result['cold_iterations']:.0f} it"
             ),
         ),
+        row(
+            "step-climbing sequence, 5 robust stances",
+            sequence_result["chained_s"],
+            "s",
+            note=(
+                f"each stance cold: {sequence_result['cold_s']:.2f} s; "
+                "margins "
+                + ", ".join(
+                    f"{s['margin']:.2f}" for s in sequence_result["steps"]
+                )
+                + " m/s^2 (G 0.5)"
+            ),
+        ),
     ]
     result = {
         "script": "bench_framework",
         "quick": quick,
         "cold": cold_result,
         "warm": warm_result,
+        "sequence": sequence_result,
         "rows": rows,
     }
     write_json("bench_framework", result)

@@ -40,6 +40,7 @@ OWN = (
     "bench_testing",
     "fig13_14_robust2d",
     "sec9_postures",
+    "bench_framework",
 )
 
 #: Scripts written by other modules, run as subprocesses.
@@ -57,6 +58,7 @@ TITLES = {
     "bench_testing": "Testing points (section VII-D, Fig. 10)",
     "fig13_14_robust2d": "Robust 2D versus 3D (section VIII-C, Figs. 13-14)",
     "sec9_postures": "Posture generation (section IX)",
+    "bench_framework": "Posture framework: cold solve and warm re-solve",
     "fig08_sampling": "Fig. 8: P versus sampling",
     "fig12_morphing": "Fig. 12: morphing",
     "bench_kinematics": "posegen kinematics timings",

@@ -97,6 +97,7 @@ def quick_run(tmp_path_factory):
                 "--skip",
                 *EXTERNAL,
                 "bench_posture",
+                "bench_framework",
             ]
         )
     finally:
