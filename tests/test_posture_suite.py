@@ -183,8 +183,7 @@ def test_runner_static_and_robust_verified(
     assert list(tmp_path.iterdir()) == [out]
 
 
-#: Verified postures of the seeded subset per mode, measured (seed 0).
-#: The misses: talos_feet_hand_001 (crossed legs, thighs 7 mm apart on the
-#: meshes at the witness: closer than the polytopes' excess allows) and
-#: g1_knees_hands_004 robust.
-MEASURED = {"static": 14, "robust": 11}
+#: Verified postures of the seeded subset per mode, measured (seed 0,
+#: fresh polytope fits, 2 mm self-collision margin). The miss:
+#: g1_knees_hands_004 static (Infeasible_Problem_Detected: environment).
+MEASURED = {"static": 14, "robust": 12}

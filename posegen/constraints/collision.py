@@ -59,8 +59,13 @@ if TYPE_CHECKING:
 
 logger = logging.getLogger(__name__)
 
-#: Default minimum distance between capsules [m].
-DEFAULT_COLLISION_MARGIN: float = 0.01
+#: Default minimum distance between two bodies of the robot [m]. The
+#: bodies contain the links' meshes (polytopes exceed them by about 10 mm,
+#: capsules by 20-60 mm), so the meshes are at least this far apart; a
+#: larger margin only adds to that excess. Measured on talos's 35 witness
+#: scenarios (seed 0, polytopes): 10 mm verified 29/35 static and 22/30
+#: robust postures, 5 mm 33/35 and 28/30, 2 mm 35/35 and 30/30.
+DEFAULT_COLLISION_MARGIN: float = 0.002
 
 #: Default activation distance of capsule pairs [m]: only pairs closer
 #: than this at the reference posture enter the NLP at first; the others
