@@ -9,8 +9,10 @@ solves a (robust) posture per step:
   :meth:`~posegen.problem.PostureProblem.with_parameters` (same compiled
   solver, new contact placements, region and environment);
 * each solve starts from the previous posture (with its multipliers when
-  the structure is the same); if that fails, from the step's reference
-  posture, as a cold solve would;
+  the structure is the same) when that posture already nearly realises
+  the step's contacts (within 5 cm, e.g. a contact released); otherwise,
+  or if that fails, from the step's reference posture, as a cold solve
+  would;
 * each posture's robustness margin is measured independently, at the
   real contact points with the true friction (:mod:`posegen.metrics`).
 """
@@ -22,6 +24,8 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from robots import RobotModel
 from robust_region.accelerations import AccelerationSet
@@ -36,7 +40,11 @@ from .problem import (
     build_posture_problem,
 )
 from .regions import robustness_margin
-from .solve import PostureSolution, solve_posture
+from .solve import (
+    DEFAULT_PHASE_ONE_THRESHOLD,
+    PostureSolution,
+    solve_posture,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -146,7 +154,7 @@ def solve_sequence(
         key = (*_structure(step), G is not None)
         problem = None
         reused = False
-        if key in problems and env is None:
+        if key in problems and step.environment is None:
             try:
                 problem = problems[key].with_parameters(
                     targets=step.targets, accelerations=G
@@ -188,13 +196,42 @@ def solve_sequence(
     return results
 
 
+def _contact_error(problem: PostureProblem, q: np.ndarray) -> float:
+    """Largest contact-row violation of configuration ``q`` [m or -]."""
+    excess = problem.excess(problem.initial_guess(q))
+    return max(
+        (
+            float(excess[start:stop].max())
+            for name, start, stop in problem.groups
+            if name == "contact" and stop > start
+        ),
+        default=0.0,
+    )
+
+
 def _solve_step(
     problem: PostureProblem,
     previous: PostureSolution | None,
     options: Mapping[str, Any],
     step: SequenceStep,
+    far: float = DEFAULT_PHASE_ONE_THRESHOLD,
 ) -> tuple[PostureSolution, str]:
-    """Solve from the previous posture, else from the reference."""
+    """Solve from the previous posture, else from the reference.
+
+    The previous posture is used when it is within ``far`` [m] of the
+    new contacts (e.g. a contact released, or moved a little); a contact
+    placed farther (a foot on a step) is better reached from the
+    reference posture, through the phase-one solve of
+    :func:`posegen.solve.solve_posture`.
+    """
+    if previous is not None and _contact_error(problem, previous.q) > far:
+        logger.info(
+            "step %s: the previous posture is %.3f m from the new contacts; "
+            "starting from the reference posture",
+            step.name,
+            _contact_error(problem, previous.q),
+        )
+        previous = None
     if previous is not None:
         try:
             solution = solve_posture(

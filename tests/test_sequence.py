@@ -61,10 +61,17 @@ def test_every_stance_is_robust(climb):
 
 
 def test_warm_starts_follow_the_sequence(climb):
-    """Steps after the first start from the previous posture."""
+    """A step that releases a contact starts from the previous posture; a
+    step that places a contact far from it (hand on the rail, foot on the
+    step) starts from the reference posture."""
     _, _, results = climb
-    assert results[0].started_from == "reference"
-    assert all(r.started_from == "previous" for r in results[1:])
+    assert [r.started_from for r in results] == [
+        "reference",
+        "reference",
+        "previous",
+        "reference",
+        "previous",
+    ]
     # The left foot ends on the step.
     last = results[-1].solution
     foot = surface_placement(last.problem.robot, "left_foot", last.q)
