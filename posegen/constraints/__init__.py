@@ -8,20 +8,16 @@ composed with :func:`posegen.problem.compose_problem`.
 """
 
 from ..blocks import Constraint, ExpressionConstraint
-from .collision import (
-    EnvironmentCollision,
-    SelfCollision,
-    environment_collision,
-    self_collision,
-)
 from .com_region import ComInRegion
 from .configuration import UnitQuaternion
 from .contact import ContactPlacement
+from .environment_collision import EnvironmentCollision, environment_collision
 from .equilibrium import StaticEquilibrium, TorqueLimits
 from .frame import FramePosition
 from .friction import FrictionCones
 from .joint_limits import JointLimits
 from .robust import RobustEquilibrium
+from .self_collision import SelfCollision, self_collision
 
 __all__ = [
     "ComInRegion",

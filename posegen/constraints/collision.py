@@ -1,24 +1,16 @@
-r"""Collision blocks: self-collision and environment collision.
+r"""What the collision blocks share: margins, pair selection, planes.
 
 Bodies are the conservative shapes of :mod:`posegen.bodies` (outer
-polytopes by default, or capsules) standing for the links' meshes.
-
-``collision`` (:class:`SelfCollision`)
-    Every constrained pair of bodies at least :math:`\delta` apart:
-    capsules by their exact distance, polytopes by a separating plane
-    :math:`(w, \beta)` (four more variables per pair, see
-    :meth:`posegen.bodies.PolytopeSet.self_rows`).
-``environment`` (:class:`EnvironmentCollision`)
-    Every body at least ``margin`` from every obstacle of the
-    :class:`~posegen.environment.Environment`, except a contact link
-    (and the links just below it) from the obstacles that support its
-    contact. A half-space gives exact rows; a box or a bar a separating
-    plane. Obstacles are NLP parameters.
+polytopes by default, or capsules) standing for the links' meshes. The
+blocks are :class:`~posegen.constraints.self_collision.SelfCollision`
+(group ``collision``) and :class:`~posegen.constraints.
+environment_collision.EnvironmentCollision` (group ``environment``).
 
 Only pairs close at the reference posture are constrained at first
-(:func:`self_collision`, :func:`environment_collision`); the others are
-*candidates*, checked at the solution and added by
-:func:`posegen.solve.solve_posture` when needed.
+(:func:`select_self_pairs`, :func:`environment_candidates`); the others
+are *candidates*, checked at the solution and added by
+:func:`posegen.solve.solve_posture` when needed. Separating planes start
+through the closest points (:func:`initial_planes`).
 """
 
 from __future__ import annotations
@@ -26,7 +18,6 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -35,7 +26,7 @@ import pinocchio as pin
 
 from robots import RobotModel
 
-from ..blocks import BuildContext, Constraint, Rows
+from ..blocks import BuildContext, Rows
 from ..bodies import (
     COLLISION_GEOMETRIES,
     BodySet,
@@ -47,7 +38,6 @@ from ..environment import (
     Bar,
     Box,
     Environment,
-    HalfSpace,
     Obstacle,
     supporting_obstacles,
 )
@@ -55,7 +45,6 @@ from ..exceptions import InvalidInputError
 
 if TYPE_CHECKING:
     from ..contacts import ContactTarget
-    from ..problem import PostureProblem
 
 logger = logging.getLogger(__name__)
 
@@ -326,160 +315,21 @@ def select_self_pairs(
     return kept, [candidates[i] for i in relaxed], constrained
 
 
-def _lower_bounded(group: str, body_rows: BodyRows) -> Rows:
+def lower_bounded(group: str, body_rows: BodyRows) -> Rows:
     """Rows ``lower <= expr`` of a body pair (no upper bound)."""
     return Rows.make(
         group, body_rows.expr, body_rows.lower, np.inf, body_rows.labels
     )
 
 
-def _plane(ctx: BuildContext, group: str, a: int, b: int) -> ca.SX:
+def plane_variable(ctx: BuildContext, group: str, a: int, b: int) -> ca.SX:
     """A separating-plane variable ``(w, beta)``, ``w`` in [-1, 1]^3."""
     return ctx.variable(
         ("plane", group, a, b), 4, _plane_lower(4), -_plane_lower(4)
     )
 
 
-@dataclass(frozen=True)
-class SelfCollision(Constraint):
-    """Pairs of the robot's bodies kept apart.
-
-    Attributes:
-        geometry: ``"polytopes"`` or ``"capsules"`` (:mod:`posegen.bodies`).
-        pairs: Constrained ``(a, b, minimum distance [m])`` body pairs.
-        candidates: Every pair that must stay ``margin`` apart
-            (constrained or only checked at the solution).
-        relaxed: Pairs closer than the margin at the reference posture
-            (kept no closer than there, see :func:`select_self_pairs`).
-        margin: Minimum distance of the candidates [m].
-        name: Group name.
-    """
-
-    geometry: str = DEFAULT_COLLISION_GEOMETRY
-    pairs: tuple[tuple[int, int, float], ...] = ()
-    candidates: tuple[tuple[int, int], ...] = ()
-    relaxed: tuple[tuple[int, int], ...] = ()
-    margin: float = DEFAULT_COLLISION_MARGIN
-    name: str = "collision"
-
-    def __post_init__(self) -> None:
-        _check_geometry(self.geometry)
-        _check_margin("collision_margin", self.margin)
-
-    def rows(self, ctx: BuildContext) -> list[Rows]:  # noqa: D102
-        bodies = body_set(ctx.robot, self.geometry)  # type: ignore[arg-type]
-        needs_plane = bodies.self_needs_plane()
-        rows = []
-        for a, b, margin in self.pairs:
-            plane = _plane(ctx, self.name, a, b) if needs_plane else None
-            body_rows = bodies.self_rows(
-                ctx.kin,
-                a,
-                b,
-                max(margin, PLANE_MIN_MARGIN) if needs_plane else margin,
-                plane,
-            )
-            rows.append(_lower_bounded(self.name, body_rows))
-        return rows
-
-    def initial_values(  # noqa: D102
-        self, problem: PostureProblem, q: np.ndarray
-    ) -> np.ndarray:
-        bodies = body_set(problem.robot, self.geometry)  # type: ignore[arg-type]
-        if not bodies.self_needs_plane():
-            return np.zeros(0)
-        return initial_planes(
-            bodies,
-            problem.environment,
-            [(self.name, a, b) for a, b, _ in self.pairs],
-            q,
-        )
-
-    def with_pairs(self, pairs: Sequence[tuple[int, int]]) -> SelfCollision:
-        """The block with more pairs constrained at :attr:`margin`."""
-        present = {(a, b) for a, b, _ in self.pairs}
-        new = tuple(
-            (a, b, self.margin) for a, b in pairs if (a, b) not in present
-        )
-        return replace(self, pairs=self.pairs + new) if new else self
-
-
-@dataclass(frozen=True)
-class EnvironmentCollision(Constraint):
-    """The robot's bodies kept off the obstacles.
-
-    Attributes:
-        geometry: ``"polytopes"`` or ``"capsules"``.
-        pairs: Constrained ``(body, obstacle)`` index pairs.
-        candidates: Every pair that must stay apart (constrained or only
-            checked at the solution).
-        margin: Minimum body-obstacle distance [m].
-        name: Group name.
-    """
-
-    geometry: str = DEFAULT_COLLISION_GEOMETRY
-    pairs: tuple[tuple[int, int], ...] = ()
-    candidates: tuple[tuple[int, int], ...] = ()
-    margin: float = 0.0
-    name: str = "environment"
-
-    def __post_init__(self) -> None:
-        _check_geometry(self.geometry)
-        _check_margin("environment_margin", self.margin)
-
-    def rows(self, ctx: BuildContext) -> list[Rows]:  # noqa: D102
-        bodies = body_set(ctx.robot, self.geometry)  # type: ignore[arg-type]
-        obstacles = ctx.data.environment.obstacles
-        # A separating plane needs a positive margin: with 0, w = 0 would
-        # satisfy its rows whatever the bodies do.
-        plane_margin = max(self.margin, PLANE_MIN_MARGIN)
-        rows = []
-        for k, o in self.pairs:
-            obstacle = obstacles[o]
-            needs_plane = not isinstance(obstacle, HalfSpace)
-            body_rows = bodies.obstacle_rows(
-                ctx.kin,
-                k,
-                obstacle,
-                plane_margin if needs_plane else self.margin,
-                _plane(ctx, self.name, k, o) if needs_plane else None,
-                ctx.obstacle(o),
-            )
-            rows.append(_lower_bounded(self.name, body_rows))
-        return rows
-
-    def plane_pairs(self, environment: Environment) -> list[tuple[int, int]]:
-        """The pairs with a separating plane, in variable order."""
-        return [
-            (k, o)
-            for k, o in self.pairs
-            if not isinstance(environment.obstacles[o], HalfSpace)
-        ]
-
-    def initial_values(  # noqa: D102
-        self, problem: PostureProblem, q: np.ndarray
-    ) -> np.ndarray:
-        bodies = body_set(problem.robot, self.geometry)  # type: ignore[arg-type]
-        return initial_planes(
-            bodies,
-            problem.environment,
-            [
-                ("environment", k, o)
-                for k, o in self.plane_pairs(problem.environment)
-            ],
-            q,
-        )
-
-    def with_pairs(
-        self, pairs: Sequence[tuple[int, int]]
-    ) -> EnvironmentCollision:
-        """The block with more pairs constrained."""
-        present = set(self.pairs)
-        new = tuple(p for p in pairs if p not in present)
-        return replace(self, pairs=self.pairs + new) if new else self
-
-
-def _check_geometry(geometry: str) -> None:
+def check_geometry(geometry: str) -> None:
     """Raise unless ``geometry`` is a known collision geometry."""
     if geometry not in COLLISION_GEOMETRIES:
         raise InvalidInputError(
@@ -489,95 +339,7 @@ def _check_geometry(geometry: str) -> None:
         )
 
 
-def _check_margin(key: str, value: float) -> None:
+def check_margin(key: str, value: float) -> None:
     """Raise unless a margin is finite and >= 0 [m]."""
     if not (math.isfinite(value) and value >= 0):
         raise InvalidInputError(key, value, "expected a finite value >= 0")
-
-
-def self_collision(
-    robot: RobotModel,
-    q_reference: np.ndarray,
-    *,
-    geometry: CollisionGeometry = DEFAULT_COLLISION_GEOMETRY,
-    margin: float = DEFAULT_COLLISION_MARGIN,
-    pairs: Sequence[tuple[int, int]] | None = None,
-    activation: float | None = DEFAULT_COLLISION_ACTIVATION,
-) -> SelfCollision:
-    """The self-collision block, pairs selected at the reference posture.
-
-    Args:
-        robot: The robot.
-        q_reference: Reference configuration (nq,).
-        geometry: ``"polytopes"`` or ``"capsules"``.
-        margin: Minimum body distance [m].
-        pairs: Candidate body pairs (default: the robot's SRDF-filtered
-            collision pairs).
-        activation: Only pairs closer than this at the reference [m] are
-            constrained at first (None: all).
-
-    Returns:
-        The block (see :func:`select_self_pairs`).
-    """
-    _check_geometry(geometry)
-    _check_margin("collision_margin", margin)
-    bodies = body_set(robot, geometry)
-    kept, relaxed, constrained = select_self_pairs(
-        bodies, q_reference, margin, pairs, activation
-    )
-    return SelfCollision(
-        geometry=geometry,
-        pairs=tuple(constrained),
-        candidates=tuple(kept),
-        relaxed=tuple(relaxed),
-        margin=float(margin),
-    )
-
-
-def environment_collision(
-    robot: RobotModel,
-    targets: Sequence[ContactTarget],
-    environment: Environment,
-    q_reference: np.ndarray,
-    *,
-    geometry: CollisionGeometry = DEFAULT_COLLISION_GEOMETRY,
-    margin: float = 0.0,
-    activation: float | None = DEFAULT_ENVIRONMENT_ACTIVATION,
-) -> EnvironmentCollision:
-    """The environment block, pairs selected at the reference posture.
-
-    Args:
-        robot: The robot.
-        targets: Contact targets (their links may touch their supports).
-        environment: The obstacles.
-        q_reference: Reference configuration (nq,).
-        geometry: ``"polytopes"`` or ``"capsules"``.
-        margin: Minimum body-obstacle distance [m].
-        activation: Only pairs closer than this at the reference [m] are
-            constrained at first (None: all).
-
-    Returns:
-        The block.
-    """
-    _check_geometry(geometry)
-    _check_margin("environment_margin", margin)
-    bodies = body_set(robot, geometry)
-    candidates = environment_candidates(robot, targets, environment, bodies)
-    values = bodies.obstacle_distances(
-        bodies.world(q_reference), environment.obstacles, candidates
-    )
-    limit = np.inf if activation is None else max(activation, margin)
-    active = [p for p, d in zip(candidates, values) if d < limit]
-    logger.info(
-        "environment: %d obstacles, %d body-obstacle pairs (%d "
-        "constrained at first)",
-        len(environment),
-        len(candidates),
-        len(active),
-    )
-    return EnvironmentCollision(
-        geometry=geometry,
-        pairs=tuple(active),
-        candidates=tuple(candidates),
-        margin=float(margin),
-    )
