@@ -7,6 +7,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from .metrics import (
     PostureMetrics,
     ReferenceRegions,
@@ -165,15 +167,27 @@ def paper_claims(tables: Sequence[Mapping[str, Any]]) -> list[str]:
     done = list(tables)
     if not done:
         return []
+    # Differences below these are ties, not confirmations [m, -].
+    tol = 1e-4
     checks = {
         "CoM farther from the static polygon's edges": lambda s, r: (
-            r["static_distance"] > s["static_distance"]
+            r["static_distance"] > s["static_distance"] + tol
         ),
-        "CoM lower": lambda s, r: r["com_height"] < s["com_height"],
+        "CoM lower": lambda s, r: r["com_height"] < s["com_height"] - tol,
         "normal forces more evenly spread (std/mean)": lambda s, r: (
-            r["force_spread"] < s["force_spread"]
+            r["force_spread"] < s["force_spread"] - tol
         ),
     }
+    same = [
+        c["scenario"]
+        for c in done
+        if "com" in c["static"]
+        and "com" in c["robust_posture"]
+        and np.linalg.norm(
+            np.subtract(c["static"]["com"], c["robust_posture"]["com"])
+        )
+        < 1e-6
+    ]
     lines = []
     for claim, test in checks.items():
         yes = [
@@ -192,5 +206,11 @@ def paper_claims(tables: Sequence[Mapping[str, Any]]) -> list[str]:
             f"- {claim}: {verdict} ({len(yes)} of {len(done)} scenarios"
             + (f": {', '.join(yes)}" if yes and len(yes) < len(done) else "")
             + ")"
+        )
+    if same:
+        lines.append(
+            f"- the static posture is already robust (S and R are the same "
+            f"posture) in {len(same)} of {len(done)} scenarios: "
+            + ", ".join(same)
         )
     return lines

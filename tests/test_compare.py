@@ -28,3 +28,12 @@ def test_claims_counted_per_scenario():
         0
     ].endswith("refuted (0 of 1 scenarios)")
     assert paper_claims([]) == []
+
+
+def test_ties_are_not_confirmations():
+    """The same posture for S and R confirms nothing and is reported."""
+    same = table("d", (0.1, 0.9, 1.0), (0.1 + 1e-9, 0.9, 1.0))
+    same["static"]["com"] = same["robust_posture"]["com"] = [0, 0, 0.9]
+    lines = paper_claims([same])
+    assert all("refuted (0 of 1" in line for line in lines[:3])
+    assert "already robust" in lines[3] and lines[3].endswith("d")
