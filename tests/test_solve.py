@@ -231,7 +231,8 @@ def test_direct_mode_is_robust():
     assert np.max(np.abs(_torques(solution)[:6])) <= 1e-6 * weight
 
 
-def test_unreachable_contact_raises():
+def _unreachable_hand():
+    """Talos on its left foot with the right hand 2.5 m ahead."""
     robot = load_robot("talos")
     targets = [
         ContactTarget(robot.surface("left_foot"), pin.SE3.Identity(), 0.7),
@@ -241,9 +242,13 @@ def test_unreachable_contact_raises():
             0.5,
         ),
     ]
-    problem = build_posture_problem(
+    return build_posture_problem(
         robot, targets, formulation="direct", ground=False
     )
+
+
+def test_unreachable_contact_raises():
+    problem = _unreachable_hand()
     with pytest.raises(PostureSolveError) as info:
         solve_posture(problem, max_iter=60)
     error = info.value
@@ -265,18 +270,7 @@ def test_unreachable_contact_raises():
 def test_failure_carries_problem_and_last_iterate():
     """A failed solve's error holds the problem and IPOPT's last point,
     whose violation (recomputed here) is the one the error reports."""
-    robot = load_robot("talos")
-    targets = [
-        ContactTarget(robot.surface("left_foot"), pin.SE3.Identity(), 0.7),
-        ContactTarget(
-            robot.surface("right_hand"),
-            pin.SE3(np.eye(3), np.array([2.5, 0.0, 1.0])),
-            0.5,
-        ),
-    ]
-    problem = build_posture_problem(
-        robot, targets, formulation="direct", ground=False
-    )
+    problem = _unreachable_hand()
     with pytest.raises(PostureSolveError) as info:
         solve_posture(problem, max_iter=40, diagnose=False)
     error = info.value
