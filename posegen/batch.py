@@ -44,10 +44,8 @@ from robots.exceptions import RobotsError
 from robust_region.exceptions import RobustRegionError
 
 from .exceptions import InvalidInputError, PosegenError, PostureSolveError
-from .metrics import real_stance
 from .problem import Formulation
-from .regions import robustness_margin
-from .result import POSTURE_FORMAT, posture_to_dict, save_json
+from .result import POSTURE_FORMAT, save_json, scenario_document
 from .scenario import load_scenario
 from .solve import solve_posture
 
@@ -513,13 +511,7 @@ def _solve_job(
             robust=job.mode == "robust", formulation=formulation
         )
         solution = solve_posture(problem, **options)
-        G = scenario.accelerations()
-        margin = (
-            None
-            if G is None
-            else robustness_margin(real_stance(solution), solution.com, G)
-        )
-        document = posture_to_dict(solution, margin=margin)
+        margin, document = scenario_document(scenario, solution)
         if margin is not None and not math.isfinite(margin):
             # -inf: not even in static equilibrium; null as in the
             # document (the index is strict JSON).

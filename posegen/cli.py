@@ -26,9 +26,7 @@ logger = logging.getLogger(__name__)
 
 def _cmd_solve(args: argparse.Namespace) -> int:
     """Solve one posture and write its posture-v1 document."""
-    from .metrics import real_stance
-    from .regions import robustness_margin
-    from .result import posture_to_dict, save_json
+    from .result import save_json, scenario_document
     from .scenario import load_scenario
     from .solve import solve_posture
 
@@ -36,11 +34,8 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     robust = bool(args.robust)
     problem = scenario.build(robust=robust, formulation=args.mode)
     solution = solve_posture(problem)
-    G = scenario.accelerations()
-    margin = None
-    if G is not None:
-        margin = robustness_margin(real_stance(solution), solution.com, G)
-    save_json(posture_to_dict(solution, margin=margin), args.out)
+    _, document = scenario_document(scenario, solution)
+    save_json(document, args.out)
     logger.info(
         "%s posture: %s in %d iterations",
         problem.formulation,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -12,11 +12,39 @@ import pinocchio as pin
 from robust_region.io import region_to_dict
 
 from .environment import obstacle_to_dict
-from .metrics import contact_points, joint_torques
+from .metrics import contact_points, joint_torques, real_stance
+from .regions import robustness_margin
 from .solve import PostureSolution
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
 
 #: Format tag of posture documents.
 POSTURE_FORMAT: str = "posegen/posture-v1"
+
+
+def scenario_document(
+    scenario: Scenario, solution: PostureSolution
+) -> tuple[float | None, dict[str, Any]]:
+    """The margin and posture-v1 document of a scenario's solved posture.
+
+    Args:
+        scenario: The scenario the posture was solved for.
+        solution: The posture.
+
+    Returns:
+        The robustness margin [m/s^2] against the scenario's G, measured
+        at the real contacts (None when the scenario has no G; ``-inf``
+        when the posture is not even in static equilibrium there), and
+        :func:`posture_to_dict` with that margin.
+    """
+    G = scenario.accelerations()
+    margin = (
+        None
+        if G is None
+        else robustness_margin(real_stance(solution), solution.com, G)
+    )
+    return margin, posture_to_dict(solution, margin=margin)
 
 
 def posture_to_dict(

@@ -25,8 +25,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from robots import RobotModel
 from robust_region.accelerations import AccelerationSet
 
@@ -43,6 +41,7 @@ from .regions import robustness_margin
 from .solve import (
     DEFAULT_PHASE_ONE_THRESHOLD,
     PostureSolution,
+    contact_error,
     solve_posture,
 )
 
@@ -196,19 +195,6 @@ def solve_sequence(
     return results
 
 
-def _contact_error(problem: PostureProblem, q: np.ndarray) -> float:
-    """Largest contact-row violation of configuration ``q`` [m or -]."""
-    excess = problem.excess(problem.initial_guess(q))
-    return max(
-        (
-            float(excess[start:stop].max())
-            for name, start, stop in problem.groups
-            if name == "contact" and stop > start
-        ),
-        default=0.0,
-    )
-
-
 def _solve_step(
     problem: PostureProblem,
     previous: PostureSolution | None,
@@ -224,12 +210,13 @@ def _solve_step(
     reference posture, through the phase-one solve of
     :func:`posegen.solve.solve_posture`.
     """
-    if previous is not None and _contact_error(problem, previous.q) > far:
+    error = 0.0 if previous is None else contact_error(problem, previous.q)
+    if error > far:
         logger.info(
             "step %s: the previous posture is %.3f m from the new contacts; "
             "starting from the reference posture",
             step.name,
-            _contact_error(problem, previous.q),
+            error,
         )
         previous = None
     if previous is not None:

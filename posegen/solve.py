@@ -273,7 +273,7 @@ def solve_posture(
     starts: list[str] = []
     if q0 is not None:
         starts.append("given")
-    elif not _far_from_contacts(problem_start, phase_one_threshold):
+    elif contact_error(problem_start) <= phase_one_threshold:
         starts += ["reference", "phase one"]
     else:
         starts.append("phase one")
@@ -467,15 +467,28 @@ def _solve_active_set(
     raise error
 
 
-def _far_from_contacts(problem: PostureProblem, threshold: float) -> bool:
-    """Whether a contact of the start posture misses its target."""
-    x0 = problem.initial_guess()
-    excess = problem.excess(x0)
-    for name, start, stop in problem.groups:
-        if name == "contact" and stop > start:
-            if excess[start:stop].max() > threshold:
-                return True
-    return False
+def contact_error(
+    problem: PostureProblem, q: npt.ArrayLike | None = None
+) -> float:
+    """Largest violation of the contact rows at configuration ``q``.
+
+    Args:
+        problem: The problem.
+        q: Configuration (nq,); default the problem's reference posture.
+
+    Returns:
+        The largest ``contact`` row violation ([m] for positions, [-] for
+        orientations); 0 without contact rows.
+    """
+    excess = problem.excess(problem.initial_guess(q))
+    return max(
+        (
+            float(excess[start:stop].max())
+            for name, start, stop in problem.groups
+            if name == "contact" and stop > start
+        ),
+        default=0.0,
+    )
 
 
 def _phase_one(problem: PostureProblem, options: dict[str, Any]) -> np.ndarray:
