@@ -48,6 +48,33 @@ def as_vector(field: str, value: Any, size: int) -> np.ndarray:
     return frozen(array)
 
 
+def as_point(field: str, value: Any, bound: float) -> np.ndarray:
+    """Convert ``value`` to a point [m] with coordinates within ``bound``.
+
+    Args:
+        field: Field name used in error messages.
+        value: Array-like input of 3 numbers.
+        bound: Largest supported :math:`|x_j|` [m].
+
+    Returns:
+        A new read-only float64 array of shape ``(3,)``.
+
+    Raises:
+        InvalidInputError: Wrong shape, non-finite entries, or a
+            coordinate beyond ``bound`` (outside the supported range:
+            such numbers are not an equilibrium problem of a robot but a
+            units or data error).
+    """
+    array = as_vector(field, value, 3)
+    if float(np.max(np.abs(array))) > bound:
+        raise InvalidInputError(
+            field,
+            array,
+            f"coordinates are out of the supported range |x| <= {bound:g} m",
+        )
+    return array
+
+
 def as_matrix(
     field: str,
     value: npt.ArrayLike,

@@ -21,7 +21,7 @@ import numpy.typing as npt
 import scipy.spatial
 
 from ._validation import as_matrix, as_positive, as_vector, frozen
-from .exceptions import InvalidInputError
+from .exceptions import InvalidInputError, ProblemTooLargeError
 
 #: The one default gravity of the project [m/s^2] (the paper's value);
 #: constructors and the posture generator use it when none is given.
@@ -30,6 +30,33 @@ STANDARD_GRAVITY.setflags(write=False)
 
 #: |g_kz| below this makes a prism axis undefined [m/s^2].
 VERTICAL_TOL = 1e-9
+
+#: Largest number of vertices :math:`g_k` of a set G. Each vertex adds a
+#: force set of 3n variables to every SOCP of the stacked formulation
+#: (eq. 19): with the paper's 3 contacts, 1,000 vertices are 9,000
+#: variables, about 0.2 s per SOCP and minutes per region (see
+#: :data:`robust_region.socp.MAX_FORCE_VARIABLES`). The inscribed
+#: polytope of a ball reaches 80 % of its radius with 12 or 18 vertices,
+#: 93 % with 50 and 96 % with 100.
+MAX_ACCELERATIONS = 1000
+
+
+def _check_count(field: str, count: int) -> None:
+    """Refuse more than :data:`MAX_ACCELERATIONS` vertices.
+
+    Raises:
+        ProblemTooLargeError: ``count > MAX_ACCELERATIONS``.
+    """
+    if count > MAX_ACCELERATIONS:
+        raise ProblemTooLargeError(
+            field,
+            count,
+            MAX_ACCELERATIONS,
+            f"{count} accelerations, more than the supported "
+            f"{MAX_ACCELERATIONS}: every vertex of G adds a force set to "
+            "each SOCP; approximate the set with fewer vertices (a ball "
+            "with 18-100, circumscribed=True for a conservative region)",
+        )
 
 
 @dataclass(frozen=True)
@@ -62,10 +89,12 @@ class AccelerationSet:
 
         Raises:
             InvalidInputError: Empty, wrongly shaped or non-finite input.
+            ProblemTooLargeError: More than :data:`MAX_ACCELERATIONS`
+                vertices.
         """
-        object.__setattr__(
-            self, "accelerations", as_matrix("accelerations", accelerations, 3)
-        )
+        vertices = as_matrix("accelerations", accelerations, 3)
+        _check_count("accelerations", len(vertices))
+        object.__setattr__(self, "accelerations", vertices)
         object.__setattr__(
             self,
             "center",
@@ -232,13 +261,23 @@ def ball(
 
     Args:
         r: Ball radius :math:`r > 0` [m/s^2].
-        k: Number of vertices, >= 4 (the paper uses 4 ... 18).
+        k: Number of vertices, 4 ... :data:`MAX_ACCELERATIONS` (the
+            paper uses 4 ... 18).
         gravity: Ball centre; defaults to ``STANDARD_GRAVITY``.
         circumscribed: Contain the ball instead of being inscribed in it.
+
+    Raises:
+        InvalidInputError: ``r <= 0`` or ``k`` not an integer >= 4.
+        ProblemTooLargeError: ``k > MAX_ACCELERATIONS``, before any work
+            (the hull of a huge point set is itself slow).
     """
     radius = as_positive("r", r)
-    if isinstance(k, bool) or int(k) != k or k < 4:
+    integral = isinstance(k, (int, np.integer)) or (
+        isinstance(k, float) and k.is_integer()
+    )
+    if isinstance(k, bool) or not integral or k < 4:
         raise InvalidInputError("k", k, "a ball needs an integer k >= 4")
+    _check_count("k", int(k))
     g = _center(gravity)
     d = sphere_points(int(k))
     if circumscribed:

@@ -21,10 +21,39 @@ with
 
 The force rows say :math:`\\sum f_i + m g = 0`, the moment rows (about the
 world origin) :math:`\\sum r_i \\times f_i + c \\times m g = 0`.
+
+**Units of the solver.** The SOCPs are not built in SI units but in units
+of the stance (:class:`StanceUnits`): forces in units of the weight
+:math:`W = m\\|g\\|`, lengths relative to a reference point :math:`p`
+(near the centre of the contacts) in units of the stance's size
+:math:`\\ell` (both rounded, see :func:`stance_units`),
+accelerations in units of :math:`\\|g\\|`. With
+:math:`\\varphi_i = f_i / W`, :math:`\\rho_i = (r_i - p) / \\ell`,
+:math:`\\zeta = (c - p) / \\ell` and :math:`\\hat g = g / \\|g\\|`, the
+force rows divided by :math:`W` and the moment rows about :math:`p`
+divided by :math:`\\ell W` read
+
+.. math::
+
+    \\hat A_1 \\varphi + \\hat A_2(\\hat g) \\zeta = \\hat T(\\hat g),\\quad
+    \\hat A_1 = \\begin{bmatrix} I_3 & \\cdots & I_3 \\\\
+          [\\rho_1]_\\times & \\cdots & [\\rho_n]_\\times
+          \\end{bmatrix},\\quad
+    \\hat A_2(\\hat g) = A_2(\\hat g)|_{m=1},\\quad
+    \\hat T(\\hat g) = T(\\hat g)|_{m=1},
+
+an invertible row transformation of the SI system (the moment about
+:math:`p` is the moment about the origin minus :math:`p \\times` the force
+rows), so the solution set is the same. The mass disappears, every entry
+is O(1) whatever the mass, the size of the stance or its distance to the
+origin, and only the force limit remains as the ratio
+:math:`F_{max} / W`. The friction cones are homogeneous and do not
+change.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -32,6 +61,93 @@ import numpy.typing as npt
 import scipy.linalg
 
 from .stance import Stance
+
+
+@dataclass(frozen=True)
+class StanceUnits:
+    """The units in which the equilibrium SOCPs are solved.
+
+    Attributes:
+        origin: Reference point :math:`p` of lengths and moments [m]: the
+            centre of the contacts' bounding box, rounded to a multiple of
+            :math:`10 \\ell` (so 0 for a stance of metres near the world
+            origin).
+        length: Length unit :math:`\\ell > 0` [m]: the largest distance
+            of a contact to that centre, rounded to a power of ten (1 m for
+            a single contact point).
+        weight: Force unit :math:`W = m \\|g\\|` [N].
+        acceleration: Acceleration unit :math:`\\|g\\|` [m/s^2] (the
+            stance's gravity).
+    """
+
+    origin: np.ndarray
+    length: float
+    weight: float
+    acceleration: float
+
+    def to_length(self, point: npt.ArrayLike) -> np.ndarray:
+        """Normalized coordinates :math:`(x - p) / \\ell` of points [m]."""
+        return (np.asarray(point, dtype=float) - self.origin) / self.length
+
+
+def stance_units(stance: Stance) -> StanceUnits:
+    """The units :math:`(p, \\ell, W, \\|g\\|)` of ``stance``'s SOCPs.
+
+    Args:
+        stance: The stance.
+
+    Returns:
+        Its units; see the module docstring for the scaled equations.
+    """
+    positions = np.array([c.position for c in stance.contacts])
+    center = 0.5 * (positions.min(axis=0) + positions.max(axis=0))
+    size = float(np.max(np.linalg.norm(positions - center, axis=1)))
+    # Coincident contacts (a single point) have no size: the rank test
+    # rejects them for regions, and fixed-CoM problems are fine in metres.
+    if not size > 0.0:
+        size = 1.0
+    # Snapped to a power of ten, and the origin to a grid of 10 lengths:
+    # the scaled entries stay within about 30, and a stance of metres near
+    # the world origin keeps p = 0, l = 1 m, i.e. exactly the SI problem
+    # (its interior-point iterations are not perturbed by re-scaling).
+    length = float(10.0 ** np.round(np.log10(size)))
+    grid = 10.0 * length
+    origin = grid * np.round(center / grid)
+    acceleration = float(np.linalg.norm(stance.gravity))
+    return StanceUnits(
+        origin=origin,
+        length=length,
+        weight=stance.weight,
+        acceleration=acceleration,
+    )
+
+
+def normalized_contact_matrix(
+    stance: Stance, units: StanceUnits | None = None
+) -> np.ndarray:
+    """Matrix :math:`\\hat A_1` of the scaled equations, shape (6, 3n) [-].
+
+    .. math::
+
+        \\hat A_1 = \\begin{bmatrix} I_3 & \\cdots & I_3 \\\\
+        [\\rho_1]_\\times & \\cdots & [\\rho_n]_\\times \\end{bmatrix},
+        \\qquad \\rho_i = (r_i - p) / \\ell.
+
+    Args:
+        stance: The stance.
+        units: Its units (default: :func:`stance_units`).
+    """
+    u = stance_units(stance) if units is None else units
+    rho = u.to_length(np.array([c.position for c in stance.contacts]))
+    n = len(rho)
+    out = np.zeros((6, 3 * n))
+    out[:3] = np.tile(np.eye(3), n)
+    # [rho]_x = [[0, -z, y], [z, 0, -x], [-y, x, 0]] for each contact.
+    x, y, z = rho.T
+    out[3, 1::3], out[3, 2::3] = -z, y
+    out[4, 0::3], out[4, 2::3] = z, -x
+    out[5, 0::3], out[5, 1::3] = -y, x
+    return out
 
 
 def skew(vector: npt.ArrayLike) -> np.ndarray:
@@ -129,9 +245,16 @@ def stacked_equilibrium(
 def contact_rank(stance: Stance, *, tol: float = 1e-9) -> int:
     """Rank of :math:`A_1`: 6 unless the contacts are collinear (or fewer).
 
+    The rank is computed on :math:`\\hat A_1` (moments about the contacts'
+    centre, lengths in units of the stance's size), which has the same
+    rank as :math:`A_1` (an invertible row transformation) but does not
+    depend on where the stance is or on its size: in metres about the
+    origin, a stance 1e5 m away looked collinear.
+
     Args:
         stance: The stance.
         tol: Relative singular-value threshold [-].
     """
-    singular = np.linalg.svd(contact_matrix(stance), compute_uv=False)
+    A1 = normalized_contact_matrix(stance)
+    singular = np.linalg.svd(A1, compute_uv=False)
     return int(np.sum(singular > tol * max(singular[0], 1.0)))

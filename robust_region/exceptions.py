@@ -157,3 +157,75 @@ class TooFewSamplesError(EmptyRegionError):
             "and they span no volume; draw more samples or check that the "
             "test G matches the region"
         )
+
+
+class ProblemTooLargeError(InvalidInputError):
+    """An input would make the computation too long: the size is bounded.
+
+    Attributes:
+        field: The offending field (e.g. ``"contacts"``, ``"k"``).
+        value: Its size.
+        limit: The largest supported size (a module constant).
+        advice: How to proceed.
+    """
+
+    def __init__(self, field: str, value: Any, limit: Any, advice: str):
+        self.limit = limit
+        self.advice = advice
+        super().__init__(field, value, advice)
+
+
+class ForceLimitTooLooseError(UnboundedRegionError):
+    """The region is bounded only by a force limit out of the supported range.
+
+    Force limits above ``FORCE_LIMIT_RANGE`` times the weight
+    (:mod:`robust_region.socp`) are not constraints of the SOCPs; when the
+    region without them is unbounded, the region would extend beyond the
+    supported range and this error is raised instead.
+
+    Attributes:
+        force_limit: The stance's force limit [N].
+        weight: The robot's weight :math:`m\\|g\\|` [N].
+        ratio: The supported range, in units of the weight [-].
+    """
+
+    def __init__(
+        self,
+        direction: np.ndarray | None,
+        force_limit: float,
+        weight: float,
+        ratio: float,
+    ) -> None:
+        self.force_limit = force_limit
+        self.weight = weight
+        self.ratio = ratio
+        SolverError.__init__(
+            self,
+            "DualInfeasible",
+            direction,
+            f"the region is bounded only by the force limit "
+            f"{force_limit:g} N, more than {ratio:g} times the weight "
+            f"{weight:g} N (outside the supported range, so it is treated "
+            "as no limit); add a CoM bounding ball ('com_ball') or a "
+            f"force limit of at most {ratio * weight:g} N",
+        )
+
+
+class OutputError(InvalidInputError):
+    """An output cannot be written, or would overwrite an input.
+
+    The message names the whole path: ``<path>: <reason>``.
+
+    Attributes:
+        path: The output path, as given.
+        field: ``"output"``.
+        value: The path.
+        reason: What is wrong.
+    """
+
+    def __init__(self, path: str, reason: str) -> None:
+        self.path = str(path)
+        self.field = "output"
+        self.value = self.path
+        self.reason = reason
+        RobustRegionError.__init__(self, f"{self.path}: {reason}")

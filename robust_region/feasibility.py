@@ -62,6 +62,12 @@ def equilibrium_slack(
     Returns:
         :math:`t^*` in units of the weight (>= 0 iff in equilibrium), or
         ``-inf`` when the equalities and force limits are incompatible.
+
+    Raises:
+        InvalidInputError: A CoM or accelerations out of the supported
+            range (:func:`~robust_region.socp.build_feasibility_problem`).
+        SolverError: The solver fails (any status but ``Solved``, an
+            accepted ``AlmostSolved`` or an infeasibility certificate).
     """
     problem = build_feasibility_problem(
         stance, com, _accelerations(accelerations)
@@ -96,6 +102,11 @@ def is_in_equilibrium(
         ball_tol: Accept CoMs this far outside the CoM ball [m] (the
             accuracy of interior-point solutions on the ball's boundary).
         **solver_options: Clarabel settings.
+
+    Raises:
+        InvalidInputError: Malformed or out-of-range inputs (a CoM
+            outside the ball is simply rejected).
+        SolverError: The solver fails.
     """
     c = as_vector("com", com, 3)
     if not stance.in_com_ball(c, ball_tol)[0]:

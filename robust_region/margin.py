@@ -30,11 +30,24 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ._validation import as_matrix, as_vector
+from ._validation import as_matrix, as_positive, as_vector
 from .accelerations import AccelerationSet, sphere_points
-from .equilibrium import contact_matrix, gravity_matrix, gravity_wrench
+from .equilibrium import (
+    gravity_matrix,
+    gravity_wrench,
+    normalized_contact_matrix,
+    stance_units,
+)
 from .exceptions import InfeasibleError, InvalidInputError
-from .socp import NONNEG, ZERO, ConicProblem, _Rows
+from .socp import (
+    MAX_ACCELERATION_RATIO,
+    NONNEG,
+    ZERO,
+    ConicProblem,
+    _Rows,
+    check_com,
+    check_size,
+)
 from .solver import ConicSolver
 from .stance import Stance
 
@@ -65,6 +78,34 @@ def margin_directions(accelerations: Any, k: int = 18) -> np.ndarray:
     return as_matrix("directions", accelerations, 3)
 
 
+#: Largest supported ``max_scale``, in units of the nominal :math:`\\|g\\|`
+#: [-]: scales beyond are not accelerations of a robot.
+MAX_SCALE_RANGE = 1e6
+
+
+def _scale_cap(
+    stance: Stance, gravity: np.ndarray, max_scale: float | None
+) -> float:
+    """The cap :math:`s_{max}` [m/s^2], validated.
+
+    Raises:
+        InvalidInputError: ``max_scale`` not finite, not positive, or
+            above ``MAX_SCALE_RANGE`` times :math:`\\|g\\|`.
+    """
+    g_norm = float(np.linalg.norm(gravity))
+    if max_scale is None:
+        return MAX_SCALE_G * g_norm
+    cap = as_positive("max_scale", max_scale)
+    if cap > MAX_SCALE_RANGE * g_norm:
+        raise InvalidInputError(
+            "max_scale",
+            max_scale,
+            f"must be at most {MAX_SCALE_RANGE:g} |g| = "
+            f"{MAX_SCALE_RANGE * g_norm:g} m/s^2 (the supported range)",
+        )
+    return cap
+
+
 def build_margin_problem(
     stance: Stance,
     com: npt.ArrayLike,
@@ -73,7 +114,20 @@ def build_margin_problem(
     gravity: npt.ArrayLike | None = None,
     max_scale: float | None = None,
 ) -> ConicProblem:
-    """Conic data of the margin SOCP (variables ``[phi_1..phi_K, s]``).
+    """Conic data of the margin SOCP (variables ``[phi_1..phi_K, sigma]``).
+
+    Solved in the units of the stance (:mod:`robust_region.equilibrium`):
+    forces :math:`\\varphi = f / (m\\|g_s\\|)`, the CoM
+    :math:`\\zeta = (c - p)/\\ell` and the scale
+    :math:`\\sigma = s / \\|g_s\\|` (:math:`g_s` the stance's gravity),
+    so that the rows read
+
+    .. math::
+
+        \\hat A_1 \\varphi_k + \\sigma \\begin{bmatrix} d_k \\\\
+        \\zeta \\times d_k \\end{bmatrix}
+        = \\hat T(\\hat g) - \\hat A_2(\\hat g) \\zeta,
+        \\qquad 0 \\le \\sigma \\le s_{max} / \\|g_s\\|.
 
     Args:
         stance: Contacts, mass, force limit (and gravity by default).
@@ -83,31 +137,48 @@ def build_margin_problem(
         max_scale: Upper bound on :math:`s` [m/s^2]; defaults to 100 |g|.
 
     Returns:
-        The conic problem (cost :math:`-s`).
+        The conic problem (cost :math:`-\\sigma`): the margin is
+        :math:`s^* = \\|g_s\\| \\sigma^*`.
+
+    Raises:
+        InvalidInputError: Malformed or out-of-range CoM, directions,
+            gravity or ``max_scale``.
+        ProblemTooLargeError: Too many force variables.
     """
-    c = as_vector("com", com, 3)
+    c = check_com(com)
     d = as_matrix("directions", directions, 3)
     g = stance.gravity if gravity is None else as_vector("gravity", gravity, 3)
-    cap = (
-        MAX_SCALE_G * float(np.linalg.norm(g))
-        if max_scale is None
-        else max_scale
-    )
+    units = stance_units(stance)
+    cap = _scale_cap(stance, g, max_scale) / units.acceleration
+    if not float(np.max(np.abs(d))) <= MAX_ACCELERATION_RATIO:
+        raise InvalidInputError(
+            "directions",
+            d,
+            f"entries must be at most {MAX_ACCELERATION_RATIO:g} in "
+            "magnitude (the supported range)",
+        )
+    with np.errstate(over="ignore"):
+        ratio = float(np.linalg.norm(g)) / units.acceleration
+    if not ratio <= MAX_ACCELERATION_RATIO:
+        raise InvalidInputError(
+            "gravity",
+            g,
+            f"|g| must be at most {MAX_ACCELERATION_RATIO:g} times the "
+            "stance's gravity (the supported range)",
+        )
     n = len(stance.contacts)
     K = d.shape[0]
-    w = stance.weight
+    check_size(stance, K)
     n_vars = 3 * n * K + 1
     s = n_vars - 1
     rows = _Rows(n_vars)
-    A1 = contact_matrix(stance)
-    rhs = (
-        gravity_wrench(stance.mass, g) - gravity_matrix(stance.mass, g) @ c
-    ) / w
+    A1 = normalized_contact_matrix(stance, units)
+    zeta = units.to_length(c)
+    g_hat = g / units.acceleration
+    rhs = gravity_wrench(1.0, g_hat) - gravity_matrix(1.0, g_hat) @ zeta
     for k, dk in enumerate(d):
-        column = (
-            gravity_matrix(stance.mass, dk) @ c
-            - gravity_wrench(stance.mass, dk)
-        ) / w
+        # [d; zeta x d]: the change of the scaled wrench per unit sigma.
+        column = gravity_matrix(1.0, dk) @ zeta - gravity_wrench(1.0, dk)
         rows.add(ZERO, [(3 * n * k, A1), (s, column[:, None])], rhs)
     rows.add(NONNEG, [(s, -np.ones((1, 1)))], np.zeros(1))  # s >= 0
     rows.add(NONNEG, [(s, np.ones((1, 1)))], np.array([cap]))  # s <= cap
@@ -148,8 +219,14 @@ def robustness_margin(
     Returns:
         :math:`s^*` [m/s^2]; ``-inf`` outside the static region (or the
         CoM ball), ``inf`` at the cap.
+
+    Raises:
+        InvalidInputError: Malformed or out-of-range inputs (a CoM beyond
+            :data:`~robust_region.contacts.MAX_COORDINATE`, a
+            ``max_scale`` above ``MAX_SCALE_RANGE`` :math:`\\|g\\|`).
+        SolverError: The solver fails.
     """
-    c = as_vector("com", com, 3)
+    c = check_com(com)
     ball = stance.com_ball
     if ball is not None and np.linalg.norm(c - ball.center) > ball.radius:
         return -math.inf
@@ -164,12 +241,10 @@ def robustness_margin(
         solution = solver.solve()
     except InfeasibleError:
         return -math.inf
-    value = -solution.objective
-    limit = (
-        MAX_SCALE_G * float(np.linalg.norm(stance.gravity))
-        if max_scale is None
-        else max_scale
-    )
+    g_unit = float(np.linalg.norm(stance.gravity))
+    value = -solution.objective * g_unit  # s = |g_s| sigma [m/s^2]
+    nominal = stance.gravity if gravity is None else np.asarray(gravity)
+    limit = _scale_cap(stance, nominal, max_scale)
     if value >= limit * (1 - 1e-7):
         return math.inf
     return max(value, 0.0)

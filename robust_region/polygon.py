@@ -138,8 +138,13 @@ class Polygon:
 
     @property
     def area(self) -> float:
-        """Area [m^2] (shoelace formula)."""
-        x, y = self.vertices[:, 0], self.vertices[:, 1]
+        """Area [m^2] (shoelace formula).
+
+        The vertices are taken relative to their mean first, so that a
+        small polygon far from the origin keeps its relative precision.
+        """
+        local = self.vertices - self.vertices.mean(axis=0)
+        x, y = local[:, 0], local[:, 1]
         return 0.5 * float(
             np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)
         )
@@ -156,12 +161,13 @@ class Polygon:
 
     @property
     def centroid(self) -> np.ndarray:
-        """Area centroid [m]."""
-        v = self.vertices
+        """Area centroid [m] (computed relative to the vertices' mean)."""
+        origin = self.vertices.mean(axis=0)
+        v = self.vertices - origin
         w = np.roll(v, -1, axis=0)
         cross = v[:, 0] * w[:, 1] - w[:, 0] * v[:, 1]
         area = 0.5 * cross.sum()
-        return ((v + w) * cross[:, None]).sum(axis=0) / (6.0 * area)
+        return origin + ((v + w) * cross[:, None]).sum(axis=0) / (6.0 * area)
 
     def contains(self, points: npt.ArrayLike, tol: float = 0.0) -> np.ndarray:
         """Vectorized membership :math:`A x \\le b + tol`.

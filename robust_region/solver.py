@@ -2,17 +2,34 @@
 
 This is the only module that imports clarabel. Statuses are mapped to our
 exceptions: ``Solved`` is accepted; ``AlmostSolved`` only when our own
-primal residual check passes within ``almost_tol``; ``PrimalInfeasible``
-raises :class:`~robust_region.exceptions.InfeasibleError`,
-``DualInfeasible`` (unbounded objective) raises
-:class:`~robust_region.exceptions.UnboundedRegionError`, and every other
-status raises :class:`~robust_region.exceptions.SolverError`.
+primal residual check passes within ``almost_tol``;
+``(Almost)PrimalInfeasible`` raises
+:class:`~robust_region.exceptions.InfeasibleError`,
+``(Almost)DualInfeasible`` (unbounded objective) raises
+:class:`~robust_region.exceptions.UnboundedRegionError` (its subclass
+:class:`~robust_region.exceptions.ForceLimitTooLooseError` when only a
+force limit out of the supported range would bound it), and every other
+status (``MaxIterations``, ``MaxTime``, ``NumericalError``,
+``InsufficientProgress``, ``CallbackTerminated``, ``Unsolved``) raises
+:class:`~robust_region.exceptions.SolverError`. An accepted solution must
+also be finite and meet the problem's deferred rows
+(:class:`~robust_region.socp.DeferredRows`).
+
+Clarabel raises plain ``Exception`` (e.g. "Data updates are not allowed
+when presolver is active") or a Rust ``PanicException`` (a
+``BaseException``); every call into it is wrapped so that these surface
+as :class:`~robust_region.exceptions.SolverError` with the message. Its
+presolver is disabled by default: it only removes rows with bounds above
+1e20, which our problems never have (:mod:`robust_region.socp` defers
+huge force limits), and a presolved problem refuses the cost and
+right-hand-side updates this module relies on.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -23,8 +40,20 @@ import numpy as np
 import numpy.typing as npt
 import scipy.sparse as sp
 
-from .exceptions import InfeasibleError, SolverError, UnboundedRegionError
-from .socp import NONNEG, SOC, ZERO, ConicProblem, SupportProblem
+from .exceptions import (
+    ForceLimitTooLooseError,
+    InfeasibleError,
+    SolverError,
+    UnboundedRegionError,
+)
+from .socp import (
+    FORCE_LIMIT_RANGE,
+    NONNEG,
+    SOC,
+    ZERO,
+    ConicProblem,
+    SupportProblem,
+)
 
 #: Primal residual (scaled units) accepted for ``AlmostSolved`` [-].
 ALMOST_SOLVED_TOL = 1e-6
@@ -54,7 +83,7 @@ def _cones(problem: ConicProblem) -> list[Any]:
 
 
 def make_settings(**options: Any) -> Any:
-    """Clarabel settings for one solver, quiet by default.
+    """Clarabel settings for one solver, quiet and without presolve.
 
     Args:
         **options: Attributes of ``clarabel.DefaultSettings`` to override,
@@ -62,14 +91,33 @@ def make_settings(**options: Any) -> Any:
 
     Returns:
         A fresh ``clarabel.DefaultSettings``.
+
+    Raises:
+        SolverError: Status ``"InvalidSettings"`` for an unknown option or
+            a value clarabel refuses.
     """
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
+    try:
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.presolve_enable = False
+    except BaseException as exn:  # pragma: no cover - clarabel panic
+        raise SolverError("InvalidSettings", None, str(exn)) from exn
     for key, value in options.items():
         if not hasattr(settings, key):
             raise SolverError("InvalidSettings", None, f"unknown option {key}")
-        setattr(settings, key, value)
+        try:
+            setattr(settings, key, value)
+        except BaseException as exn:  # TypeError or a clarabel panic
+            raise SolverError(
+                "InvalidSettings", None, f"option {key}={value!r}: {exn}"
+            ) from exn
     return settings
+
+
+def _guard_interrupt(exn: BaseException) -> None:
+    """Let Ctrl-C and interpreter exits through; wrap everything else."""
+    if isinstance(exn, (KeyboardInterrupt, SystemExit, GeneratorExit)):
+        raise exn
 
 
 def primal_violation(problem: ConicProblem, x: np.ndarray) -> float:
@@ -155,8 +203,14 @@ class ConicSolver:
         self._solver = self._build()
 
     def _build(self) -> Any:
-        options = self._options
+        """A new clarabel solver of the problem (symbolic factorization).
+
+        Raises:
+            SolverError: ``"InvalidSettings"`` (see :func:`make_settings`)
+                or ``"SetupFailed"`` with clarabel's message.
+        """
         problem = self.problem
+        settings = make_settings(**self._options)
         P = sp.csc_matrix((problem.n_vars, problem.n_vars))
         try:
             return clarabel.DefaultSolver(
@@ -165,10 +219,19 @@ class ConicSolver:
                 problem.A,
                 np.asarray(problem.b, dtype=float),
                 _cones(problem),
-                make_settings(**options),
+                settings,
             )
         except BaseException as exn:  # clarabel raises PanicException
+            _guard_interrupt(exn)
             raise SolverError("SetupFailed", None, str(exn)) from exn
+
+    def _update(self, **data: np.ndarray) -> None:
+        """``solver.update(**data)``, wrapped into :class:`SolverError`."""
+        try:
+            self._solver.update(**data)
+        except BaseException as exn:  # e.g. "Data updates are not allowed"
+            _guard_interrupt(exn)
+            raise SolverError("UpdateFailed", None, str(exn)) from exn
 
     def update_rhs(self, b: npt.ArrayLike) -> None:
         """Replace the right-hand side ``b`` (same sparsity, same cones).
@@ -187,13 +250,14 @@ class ConicSolver:
                 None,
                 f"b must have shape {self.problem.b.shape}",
             )
-        self._solver.update(b=b_)
+        self._update(b=b_)
         self.problem = dataclasses.replace(self.problem, b=b_)
 
     def _run(self, direction: np.ndarray | None) -> Any:
         try:
             solution = self._solver.solve()
-        except BaseException as exn:  # pragma: no cover - clarabel panic
+        except BaseException as exn:  # a clarabel panic
+            _guard_interrupt(exn)
             raise SolverError("Panic", direction, str(exn)) from exn
         self.calls += 1
         return solution
@@ -215,13 +279,17 @@ class ConicSolver:
 
         Raises:
             InfeasibleError: ``PrimalInfeasible``.
-            UnboundedRegionError: ``DualInfeasible``.
-            SolverError: Any other status that is not accepted.
+            UnboundedRegionError: ``DualInfeasible``
+                (:class:`~robust_region.exceptions.ForceLimitTooLooseError`
+                when the problem has deferred force limits).
+            SolverError: Any other status that is not accepted, a
+                non-finite solution, a deferred row that the solution
+                violates, or a failure inside clarabel.
         """
         start = time.perf_counter()
         if q is not None:
             self._q = np.asarray(q, dtype=float)
-            self._solver.update(q=self._q)
+            self._update(q=self._q)
         solution = self._run(direction)
         if solution.status != _STATUS.Solved and not self._options.get(
             "iterative_refinement_enable", True
@@ -257,6 +325,14 @@ class ConicSolver:
         status = solution.status
         x = np.asarray(solution.x, dtype=float)
         name = str(status)
+        objective = float(solution.obj_val)
+        # Clarabel's termination tests fail on NaN residuals, so a solved
+        # status has a finite x; the objective is checked as a free guard.
+        if not math.isfinite(objective) and status in (
+            _STATUS.Solved,
+            _STATUS.AlmostSolved,
+        ):
+            raise SolverError(name, direction, "non-finite solution")
         if status == _STATUS.Solved:
             pass
         elif status == _STATUS.AlmostSolved:
@@ -275,16 +351,53 @@ class ConicSolver:
                 "no force distribution satisfies the constraints", direction
             )
         elif status in (_STATUS.DualInfeasible, _STATUS.AlmostDualInfeasible):
+            deferred = self.problem.deferred
+            if deferred is not None:
+                raise ForceLimitTooLooseError(
+                    direction,
+                    deferred.force_limit,
+                    deferred.weight,
+                    FORCE_LIMIT_RANGE,
+                )
             raise UnboundedRegionError(direction)
         else:
             raise SolverError(name, direction)
+        if self.problem.deferred is not None:
+            self._check_deferred(x, name, direction)
         return ConicSolution(
             x=x,
-            objective=float(solution.obj_val),
+            objective=objective,
             status=name,
             iterations=int(solution.iterations),
             solve_time=float(solution.solve_time),
         )
+
+    def _check_deferred(
+        self, x: np.ndarray, name: str, direction: np.ndarray | None
+    ) -> None:
+        """Check a solution against the rows left out of the SOCP.
+
+        The deferred rows are force limits above ``FORCE_LIMIT_RANGE``
+        times the weight: a solution that meets them solves the limited
+        problem exactly (see :mod:`robust_region.socp`).
+
+        Raises:
+            SolverError: Status ``"ForceLimitOutOfRange"`` when ``x``
+                needs forces beyond the limit.
+        """
+        deferred = self.problem.deferred
+        assert deferred is not None
+        excess = deferred.violation(x)
+        if excess > 0.0:
+            raise SolverError(
+                "ForceLimitOutOfRange",
+                direction,
+                f"the solution ({name}) needs contact forces above the "
+                f"force limit {deferred.force_limit:g} N, which is more "
+                f"than {FORCE_LIMIT_RANGE:g} times the weight "
+                f"{deferred.weight:g} N and outside the supported range; "
+                "give a smaller force limit",
+            )
 
 
 def fast_solver_options(options: Mapping[str, Any]) -> dict[str, Any]:
@@ -340,6 +453,12 @@ class SupportOracle:
         self.problem = problem
         self.solver = ConicSolver(problem.conic, **options)
         self._q = np.zeros(problem.conic.n_vars)
+        self._dim = problem.dimension
+        self._offset = problem.point_offset[: self._dim].copy()
+        self._length = float(problem.length_scale)
+        # SI units already (p = 0, l = 1 m): the fast paths skip the
+        # conversion z = z0 + l zhat.
+        self._identity = self._length == 1.0 and not problem.point_offset.any()
 
     @property
     def calls(self) -> int:
@@ -361,22 +480,30 @@ class SupportOracle:
             SolverError: Other solver failures.
         """
         d = np.asarray(direction, dtype=float)
-        solution = self.solver.solve(self.problem.cost(d), direction=d)
+        problem = self.problem
+        solution = self.solver.solve(problem.cost(d), direction=d)
         x = solution.x
+        if self._identity:  # SI units already: skip the conversions
+            nz = problem.n_com_vars
+            com = problem.com_offset + problem.com_basis @ x[:nz]
+            point = x[: self._dim].copy()
+        else:
+            com, point = problem.com(x), problem.point(x)
         return SupportPoint(
-            direction=d,
-            com=self.problem.com(x),
-            point=x[: self.problem.dimension].copy(),
-            forces=self.problem.forces(x),
+            direction=d, com=com, point=point, forces=problem.forces(x)
         )
 
     def __call__(self, direction: npt.ArrayLike) -> np.ndarray:
         """Free coordinates of the extremal point in ``direction`` [m].
 
         The fast path of recursive projections: only the cost vector is
-        updated and only the CoM coordinates are extracted.
+        updated and only the CoM coordinates are extracted (and converted
+        from the solver's units, :math:`z = z_0 + \\ell \\hat z`).
         """
         d = np.asarray(direction, dtype=float)
-        self._q[: self.problem.dimension] = -d
+        dim = self._dim
+        self._q[:dim] = -d
         x = self.solver.solve(self._q, direction=d).x
-        return x[: self.problem.dimension]
+        if self._identity:
+            return x[:dim]
+        return self._offset + self._length * x[:dim]

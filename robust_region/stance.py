@@ -15,12 +15,19 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ._validation import as_positive, as_vector, frozen
-from .contacts import Contact
-from .exceptions import InvalidInputError
+from ._validation import as_point, as_positive, as_vector, frozen
+from .contacts import MAX_COORDINATE, Contact
+from .exceptions import InvalidInputError, ProblemTooLargeError
 
 #: Gravity vectors shorter than this are rejected [m/s^2].
 ZERO_GRAVITY_TOL = 1e-9
+
+#: Largest number of contacts of a stance: the static polygon of 5,000
+#: contacts takes about 40 s (105 SOCPs of 0.3-0.4 s), that of 20,000
+#: several minutes (SOCPs of 1.4-2.5 s). The SOCPs themselves are bounded
+#: by :data:`robust_region.socp.MAX_FORCE_VARIABLES` (3 x contacts x
+#: accelerations), which gives the measurements.
+MAX_CONTACTS = 5000
 
 
 @dataclass(frozen=True)
@@ -28,8 +35,9 @@ class ComBall:
     """CoM bounding ball :math:`\\|c - c_0\\| \\le R`.
 
     Attributes:
-        center: Ball centre :math:`c_0` in the world frame [m].
-        radius: Ball radius :math:`R > 0` [m].
+        center: Ball centre :math:`c_0` in the world frame [m], with
+            :math:`|c_{0j}| \\le` ``MAX_COORDINATE``.
+        radius: Ball radius :math:`0 < R \\le` ``MAX_COORDINATE`` [m].
     """
 
     center: np.ndarray
@@ -45,14 +53,23 @@ class ComBall:
         """Validate and store the ball.
 
         Raises:
-            InvalidInputError: Non-finite centre or radius <= 0.
+            InvalidInputError: Non-finite centre or radius <= 0, or
+                either beyond :data:`~robust_region.contacts.MAX_COORDINATE`.
         """
         object.__setattr__(
-            self, "center", as_vector(f"{field_prefix}.center", center, 3)
+            self,
+            "center",
+            as_point(f"{field_prefix}.center", center, MAX_COORDINATE),
         )
-        object.__setattr__(
-            self, "radius", as_positive(f"{field_prefix}.radius", radius)
-        )
+        radius_ = as_positive(f"{field_prefix}.radius", radius)
+        if radius_ > MAX_COORDINATE:
+            raise InvalidInputError(
+                f"{field_prefix}.radius",
+                radius,
+                f"must be at most {MAX_COORDINATE:g} m (the supported "
+                "range); omit the ball for no ball",
+            )
+        object.__setattr__(self, "radius", radius_)
 
     def contains(self, points: npt.ArrayLike, tol: float = 0.0) -> np.ndarray:
         """Vectorized :math:`\\|c - c_0\\| \\le R + tol`.
@@ -101,7 +118,10 @@ class Stance:
         com_ball: Optional CoM bounding ball (section II-B safeguard).
         force_limit: Optional bound [N] on every component of every
             contact force, :math:`|f_{ij}| \\le F_{max}` (section II-B
-            safeguard).
+            safeguard); finite and > 0. Limits above
+            :data:`~robust_region.socp.FORCE_LIMIT_RANGE` times the weight
+            are checked on the solutions rather than imposed (huge limits
+            act as no limit).
     """
 
     mass: float
@@ -121,18 +141,46 @@ class Stance:
         """Validate and store the stance.
 
         Raises:
-            InvalidInputError: Mass <= 0, zero or non-finite gravity, no
-                contacts, a non-:class:`Contact` entry, or a force limit
-                <= 0.
+            InvalidInputError: Mass <= 0 or not finite, zero or non-finite
+                gravity, a weight :math:`m\\|g\\|` outside the range of
+                doubles, no contacts, a non-:class:`Contact` entry, or a
+                force limit <= 0 or not finite.
+            ProblemTooLargeError: More than :data:`MAX_CONTACTS` contacts.
         """
         mass_ = as_positive("mass", mass)
         gravity_ = as_vector("gravity", gravity, 3)
-        if np.linalg.norm(gravity_) < ZERO_GRAVITY_TOL:
+        with np.errstate(over="ignore"):
+            g_norm = float(np.linalg.norm(gravity_))
+        if not g_norm >= ZERO_GRAVITY_TOL:
             raise InvalidInputError("gravity", gravity_, "zero gravity")
+        if not np.isfinite(g_norm):
+            raise InvalidInputError(
+                "gravity", gravity_, "|g| is beyond the range of doubles"
+            )
+        weight = mass_ * g_norm
+        # The SOCPs divide forces by the weight: it must be a normal
+        # double (neither overflowing nor subnormal).
+        if not np.finfo(float).tiny <= weight < np.inf:
+            raise InvalidInputError(
+                "mass",
+                mass,
+                f"the weight m|g| = {weight:g} N is outside the range of "
+                "doubles",
+            )
         contacts_ = tuple(contacts)
         if not contacts_:
             raise InvalidInputError(
                 "contacts", [], "at least one contact is needed"
+            )
+        if len(contacts_) > MAX_CONTACTS:
+            raise ProblemTooLargeError(
+                "contacts",
+                len(contacts_),
+                MAX_CONTACTS,
+                f"{len(contacts_)} contacts, more than the supported "
+                f"{MAX_CONTACTS}: keep only the corners of each contact "
+                "surface (the region of a polygonal contact area is that "
+                "of its vertices) or merge nearby contact points",
             )
         for index, contact in enumerate(contacts_):
             if not isinstance(contact, Contact):
@@ -141,11 +189,17 @@ class Stance:
                 )
         if com_ball is not None and not isinstance(com_ball, ComBall):
             raise InvalidInputError("com_ball", com_ball, "expected a ComBall")
-        limit = (
-            None
-            if force_limit is None
-            else as_positive("force_limit", force_limit)
-        )
+        limit = None
+        if force_limit is not None:
+            limit = as_positive("force_limit", force_limit, allow_inf=True)
+            if np.isinf(limit):
+                raise InvalidInputError(
+                    "force_limit",
+                    force_limit,
+                    "must be finite: omit it (None) for no limit; any "
+                    "finite limit above 1e6 times the weight acts as no "
+                    "limit",
+                )
         object.__setattr__(self, "mass", mass_)
         object.__setattr__(self, "gravity", gravity_)
         object.__setattr__(self, "contacts", contacts_)
@@ -215,7 +269,7 @@ class Stance:
 
     @property
     def weight(self) -> float:
-        """Robot weight :math:`m \\|g\\|` [N]."""
+        """Robot weight :math:`m \\|g\\|` [N] (a finite, normal double)."""
         return self.mass * float(np.linalg.norm(self.gravity))
 
     def in_com_ball(

@@ -49,6 +49,10 @@ def test_prism_axes():
         (lambda: acc.lozenge(0.0), "gm", "> 0"),
         (lambda: acc.square(np.nan), "gm", "finite"),
         (lambda: acc.ball(1.0, 3), "k", "k >= 4"),
+        (lambda: acc.ball(1.0, 8.5), "k", "integer k >= 4"),
+        (lambda: acc.ball(1.0, True), "k", "integer k >= 4"),
+        (lambda: acc.ball(1.0, np.inf), "k", "integer k >= 4"),
+        (lambda: acc.ball(1.0, 1001), "k", "more than the supported 1000"),
         (lambda: acc.ball(-1.0, 8), "r", "> 0"),
         (lambda: acc.explicit([]), "accelerations", "shape (n, 3)"),
         (
@@ -69,3 +73,9 @@ def test_validation(call, field, reason):
         call()
     assert info.value.field == field
     assert reason in str(info.value)
+
+
+def test_ball_accepts_integral_counts():
+    """k may be any integral number (a float from JSON, a numpy int)."""
+    assert len(acc.ball(1.0, 18.0)) == 18
+    assert len(acc.ball(1.0, np.int64(6))) == 6

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from robust_region.contacts import Contact
 from robust_region.equilibrium import (
@@ -7,8 +8,10 @@ from robust_region.equilibrium import (
     friction_matrices,
     gravity_matrix,
     gravity_wrench,
+    normalized_contact_matrix,
     skew,
     stacked_equilibrium,
+    stance_units,
 )
 
 
@@ -53,3 +56,62 @@ def test_rank(paper):
         contacts=[Contact((x, 0, 0), (0, 0, 1), 0.5) for x in (0.0, 1.0, 2.0)]
     )
     assert contact_rank(line) == 5
+
+
+def _translated(stance, offset):
+    return stance.replace(
+        contacts=[
+            Contact(c.position + offset, c.normal, c.friction)
+            for c in stance.contacts
+        ],
+        com_ball=None,
+    )
+
+
+def test_stance_units_snap(paper):
+    """Ordinary stances keep SI lengths; far or tiny ones are re-centred
+    and re-scaled by powers of ten."""
+    units = stance_units(paper)
+    assert units.length == 1.0 and not units.origin.any()
+    assert units.weight == paper.weight and units.acceleration == 9.81
+    far = stance_units(_translated(paper, np.array([1e5, -2e5, 3e4])))
+    assert far.length == 1.0
+    np.testing.assert_allclose(far.origin, [1e5, -2e5, 3e4], atol=10.0)
+    small = paper.replace(
+        contacts=[
+            Contact(1e-3 * c.position, c.normal, c.friction)
+            for c in paper.contacts
+        ],
+        com_ball=None,
+    )
+    assert stance_units(small).length == pytest.approx(1e-3)
+
+
+def test_normalized_contact_matrix_is_a_row_transformation(paper):
+    """hat A1 = D M A1: moments about p (M), moment rows over l (D)."""
+    far = _translated(paper, np.array([1e4, 2e4, -3e4]))
+    far = far.replace(
+        contacts=[
+            Contact(10 * c.position, c.normal, c.friction)
+            for c in far.contacts
+        ]
+    )
+    units = stance_units(far)
+    M = np.eye(6)
+    M[3:, :3] = -skew(units.origin)
+    expected = M @ contact_matrix(far)
+    expected[3:] /= units.length
+    np.testing.assert_allclose(
+        normalized_contact_matrix(far, units), expected, atol=1e-9
+    )
+
+
+def test_rank_is_translation_invariant(paper):
+    """Far stances keep their rank (a stance 1e5 m away was rank 4)."""
+    line = paper.replace(
+        contacts=[Contact((x, 0, 0), (0, 0, 1), 0.5) for x in (0.0, 1.0, 2.0)]
+    )
+    for offset in (1e3, 1e5, 9e5):
+        shift = np.array([offset, -offset, offset])
+        assert contact_rank(_translated(paper, shift)) == 6
+        assert contact_rank(_translated(line, shift)) == 5
