@@ -15,15 +15,27 @@ Stance file (all lengths in m, mass in kg, gravity in m/s^2, forces in N)::
      "inner": {"vertices": [...], "A": [...], "b": [...]},
      "outer": {"vertices": [...], "A": [...], "b": [...]},
      "measure_inner": 0.0, "measure_outer": 0.0,
-     "iterations": 0, "solver_calls": 0, "time_s": 0.0}
+     "iterations": 0, "solver_calls": 0, "time_s": 0.0,
+     "converged": true, "gap": 0.0, "tol": 0.001, "abs_tol": 0.0,
+     "stop_reason": "tol"}
 
 with ``A x <= b`` in world coordinates [m]; optional keys ``height`` [m],
 ``accelerations`` [m/s^2], ``radius`` [m/s^2] and ``timings`` [s].
+
+``converged`` says whether the refinement met the request: ``gap``, the
+relative gap :math:`(M_{out} - M_{in}) / M_{in}` [-] of the areas [m^2]
+or volumes [m^3], is at most ``tol`` [-], or the absolute gap at most
+``abs_tol`` [m^2 or m^3], or nothing was left to refine. ``stop_reason``
+is one of ``"tol"``, ``"abs_tol"``, ``"exact"``, ``"max_iter"`` and
+``"time_limit"``. The writer always writes these five keys; documents
+written before they existed are still read: ``tol`` and ``stop_reason``
+are then ``None``, ``abs_tol`` is 0, and ``converged`` is inferred as
+``gap <= tol`` (or ``<= abs_tol``) when ``tol`` is given, else False: a
+region is never claimed to meet a request nobody recorded.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -33,8 +45,9 @@ import numpy as np
 
 from .contacts import Contact
 from .exceptions import FormatError
+from .files import read_json, write_json
 from .polygon import Polygon
-from .region import Region
+from .region import STOP_REASONS, Region
 from .stance import ComBall, Stance
 
 REGION_FORMAT = "robust_region/region-v1"
@@ -146,27 +159,14 @@ def stance_to_dict(stance: Stance) -> dict[str, Any]:
     return out
 
 
-def _read_json(path: str | Path) -> Any:
-    try:
-        text = Path(path).read_text()
-    except OSError as exn:
-        raise FormatError(
-            str(path), f"cannot read file: {exn.strerror}"
-        ) from exn
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exn:
-        raise FormatError(str(path), f"invalid JSON: {exn}") from exn
-
-
 def load_stance(path: str | Path) -> Stance:
     """Read a stance JSON file (see the module docstring)."""
-    return stance_from_dict(_read_json(path))
+    return stance_from_dict(read_json(path))
 
 
 def save_stance(stance: Stance, path: str | Path) -> None:
-    """Write ``stance`` as a stance JSON file."""
-    Path(path).write_text(json.dumps(stance_to_dict(stance), indent=2))
+    """Write ``stance`` as a stance JSON file (atomically)."""
+    write_json(path, stance_to_dict(stance), indent=2)
 
 
 def _set_to_dict(convex: Any) -> dict[str, Any]:
@@ -191,6 +191,11 @@ def region_to_dict(region: Region) -> dict[str, Any]:
         "solver_calls": region.solver_calls,
         "time_s": region.time_s,
         "timings": dict(region.timings),
+        "converged": bool(region.converged),
+        "gap": region.relative_gap,
+        "tol": region.tol,
+        "abs_tol": region.abs_tol,
+        "stop_reason": region.stop_reason,
     }
     if region.height is not None:
         out["height"] = region.height
@@ -227,8 +232,59 @@ def _set_from_dict(data: Any, key: str, dimension: int) -> Any:
     return Polyhedron(A, b, vertices)
 
 
+def _optional_number(root: Mapping[str, Any], key: str) -> float | None:
+    """``root[key]`` as a finite number >= 0, or None if absent or null."""
+    if root.get(key) is None:
+        return None
+    value = _number(root[key], key)
+    if value < 0:
+        raise FormatError(key, f"expected a number >= 0, got {value!r}")
+    return value
+
+
+def _convergence(
+    root: Mapping[str, Any], relative_gap: float, absolute_gap: float
+) -> dict[str, Any]:
+    """The ``converged``, ``tol``, ``abs_tol`` and ``stop_reason`` fields.
+
+    ``gap`` is checked to be a number when present; the region's gap is
+    recomputed from its sets. Without ``converged``, it is inferred from
+    ``tol`` (and ``abs_tol``) when given, else False (see the module
+    docstring).
+    """
+    tol = _optional_number(root, "tol")
+    abs_tol = _optional_number(root, "abs_tol") or 0.0
+    _optional_number(root, "gap")
+    reason = root.get("stop_reason")
+    if reason is not None and reason not in STOP_REASONS:
+        raise FormatError(
+            "stop_reason",
+            f"expected one of {sorted(STOP_REASONS)}, got {reason!r}",
+        )
+    if root.get("converged") is not None:
+        converged = root["converged"]
+        if not isinstance(converged, bool):
+            raise FormatError(
+                "converged", f"expected true or false, got {converged!r}"
+            )
+    elif tol is not None:
+        converged = relative_gap <= tol or absolute_gap <= abs_tol
+    else:
+        converged = False
+    return {
+        "converged": converged,
+        "tol": tol,
+        "abs_tol": abs_tol,
+        "stop_reason": reason,
+    }
+
+
 def region_from_dict(data: Any) -> Region:
     """Parse a ``robust_region/region-v1`` document.
+
+    Documents without the convergence keys (written by earlier versions)
+    are read; ``converged`` is then inferred as described in the module
+    docstring.
 
     Raises:
         FormatError: Wrong format tag, missing keys or wrong types.
@@ -245,11 +301,23 @@ def region_from_dict(data: Any) -> Region:
         raise FormatError("method", f"unknown method {method!r}")
     timings = root.get("timings", {})
     accelerations = root.get("accelerations")
+    inner = _set_from_dict(_require(root, "inner", ""), "inner", dimension)
+    outer = _set_from_dict(_require(root, "outer", ""), "outer", dimension)
+    measures = [
+        float(convex.area) if dimension == 2 else float(convex.volume)
+        for convex in (inner, outer)
+    ]
+    absolute_gap = measures[1] - measures[0]
+    convergence = _convergence(
+        root,
+        absolute_gap / measures[0] if measures[0] > 0 else math.inf,
+        absolute_gap,
+    )
     return Region(
         dimension=int(dimension),
         method=str(method),
-        inner=_set_from_dict(_require(root, "inner", ""), "inner", dimension),
-        outer=_set_from_dict(_require(root, "outer", ""), "outer", dimension),
+        inner=inner,
+        outer=outer,
         iterations=int(
             _number(_require(root, "iterations", ""), "iterations")
         ),
@@ -276,14 +344,15 @@ def region_from_dict(data: Any) -> Region:
             if root.get("radius") is None
             else _number(root["radius"], "radius")
         ),
+        **convergence,
     )
 
 
 def save_region(region: Region, path: str | Path) -> None:
-    """Write ``region`` as a ``robust_region/region-v1`` JSON file."""
-    Path(path).write_text(json.dumps(region_to_dict(region), indent=1))
+    """Write ``region`` as a ``robust_region/region-v1`` file (atomically)."""
+    write_json(path, region_to_dict(region))
 
 
 def load_region(path: str | Path) -> Region:
     """Read a ``robust_region/region-v1`` JSON file."""
-    return region_from_dict(_read_json(path))
+    return region_from_dict(read_json(path))

@@ -246,22 +246,79 @@ class RecursiveProjection2D:
         self.geometry_time += time.perf_counter() - start
         self._record()
 
+    def refine(self, direction: npt.ArrayLike) -> bool:
+        """Query ``direction`` if it points into an uncertainty triangle.
+
+        The support point of a direction lies between the support points
+        of the neighbouring directions (by angle), so a query splits the
+        triangle of that angular sector; when the triangle has zero area
+        the boundary is known there and nothing is done.
+
+        Args:
+            direction: Query direction (any non-zero length).
+
+        Returns:
+            True when a query was made.
+        """
+        d = np.asarray(direction, dtype=float)
+        angle = math.atan2(float(d[1]), float(d[0])) % (2 * math.pi)
+        index = bisect.bisect_right(self._angles, angle) - 1
+        if self._areas[index % len(self._areas)] <= 0.0:
+            return False
+        self.step(d)
+        return True
+
     def run(
-        self, *, tol: float = 1e-3, abs_tol: float = 0.0, max_iter: int = 500
-    ) -> None:
+        self,
+        *,
+        tol: float = 1e-3,
+        abs_tol: float = 0.0,
+        max_iter: int = 500,
+        time_limit: float | None = None,
+        on_step: Callable[[float], None] | None = None,
+    ) -> str:
         """Refine until the relative area gap is <= ``tol``.
+
+        Stops at the first of, checked before each step:
+
+        .. math::
+
+            A_{out} - A_{in} \\le tol \\, A_{in}, \\qquad
+            A_{out} - A_{in} \\le \\text{abs\\_tol},
+
+        ``max_iter`` iterations in total, or ``time_limit`` seconds since
+        the call. Each step is one support query, so the time limit is
+        overrun by at most one query and its bookkeeping.
 
         Args:
             tol: Relative gap :math:`(A_{out} - A_{in})/A_{in}` [-].
             abs_tol: Absolute gap [m^2].
             max_iter: Maximum number of iterations (support queries after
-                the initial ones).
+                the initial ones), counted since the engine was built.
+            time_limit: Wall-time budget of this call [s]; ``None`` for no
+                limit, a value <= 0 stops before the first step.
+            on_step: Called after each step with the relative gap [-].
+
+        Returns:
+            Why it stopped: ``"tol"``, ``"abs_tol"``, ``"max_iter"`` or
+            ``"time_limit"``.
         """
-        while self.iterations < max_iter:
+        deadline = (
+            None if time_limit is None else time.perf_counter() + time_limit
+        )
+        while True:
             gap = math.fsum(self._areas)
-            if gap <= abs_tol or gap <= tol * self.inner_area:
-                break
+            if gap <= tol * self.inner_area:
+                return "tol"
+            if gap <= abs_tol:
+                return "abs_tol"
+            if self.iterations >= max_iter:
+                return "max_iter"
+            if deadline is not None and time.perf_counter() >= deadline:
+                return "time_limit"
             self.step()
+            if on_step is not None:
+                on_step(self.relative_gap)
 
     def inner(self) -> Polygon:
         """Inner approximation (certified points' hull)."""

@@ -930,10 +930,12 @@ class RecursiveProjection3D:
         tol: float = 1e-2,
         abs_tol: float = 0.0,
         max_iter: int = 1000,
-    ) -> None:
+        time_limit: float | None = None,
+        on_step: Callable[[float], None] | None = None,
+    ) -> str:
         """Iterate :meth:`step` until the approximations are close.
 
-        Stops as soon as one holds:
+        Stops as soon as one holds, checked before each step:
 
         .. math::
 
@@ -941,28 +943,55 @@ class RecursiveProjection3D:
             \\text{tol}, \\qquad
             V_\\text{out} - V_\\text{in} \\le \\text{abs\\_tol},
 
-        or ``max_iter`` steps were done in this call, or every uncertainty
-        volume is zero.
+        or every uncertainty volume is zero, or ``max_iter`` steps were
+        done in this call, or ``time_limit`` seconds have passed since the
+        call. A step is one support query and its bookkeeping, so the time
+        limit is overrun by at most one step; the approximations are valid
+        (inner inside outer, both certified) whenever it stops.
 
         Args:
             tol: Relative volume gap (dimensionless).
             abs_tol: Absolute volume gap [m^3].
             max_iter: Maximum number of steps in this call.
+            time_limit: Wall-time budget of this call [s]; ``None`` for no
+                limit, a value <= 0 stops before the first step.
+            on_step: Called after each step with the relative gap [-].
+
+        Returns:
+            Why it stopped: ``"tol"``, ``"abs_tol"``, ``"exact"`` (no
+            uncertainty volume left), ``"max_iter"`` or ``"time_limit"``.
         """
-        for _ in range(max_iter):
-            if (
-                self.relative_gap <= tol
-                or self.gap <= abs_tol
-                or self.converged
-            ):
-                break
-            self.step()
+        deadline = (
+            None if time_limit is None else time.perf_counter() + time_limit
+        )
+        steps = 0
+        while True:
+            if self.relative_gap <= tol:
+                reason = "tol"
+            elif self.gap <= abs_tol:
+                reason = "abs_tol"
+            elif self.converged:
+                reason = "exact"
+            elif steps >= max_iter:
+                reason = "max_iter"
+            elif deadline is not None and time.perf_counter() >= deadline:
+                reason = "time_limit"
+            else:
+                self.step()
+                steps += 1
+                if on_step is not None:
+                    on_step(self.relative_gap)
+                continue
+            break
         logger.debug(
-            "recursive projection: %d iterations, gap %.3g m^3 (%.3g)",
+            "recursive projection: %d iterations, gap %.3g m^3 (%.3g), "
+            "stopped by %s",
             self.iterations,
             self.gap,
             self.relative_gap,
+            reason,
         )
+        return reason
 
     # -- internals ------------------------------------------------------------
 

@@ -12,17 +12,30 @@
 Each returns a :class:`Region` holding an inner approximation (every point
 of it is certified to be in equilibrium, up to the solver's tolerance) and
 an outer approximation (every point outside is certified not to be).
+
+The refinement stops when the gap between the two meets ``tol`` (or
+``abs_tol``), after ``max_iter`` iterations, or after ``time_limit``
+seconds. The two approximations are certified whenever it stops; the
+region says whether it met the request (:attr:`Region.converged`,
+:attr:`Region.stop_reason`), and a region returned above ``tol`` logs one
+warning on this module's logger. ``progress=True`` shows a tqdm bar on
+stderr over the refinement.
 """
 
 from __future__ import annotations
 
+import logging
+import math
+import sys
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from numbers import Real
 from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
+from tqdm import tqdm
 
 from .accelerations import AccelerationSet, explicit
 from .equilibrium import contact_rank
@@ -37,6 +50,37 @@ from .projection3d import RecursiveProjection3D
 from .socp import build_support_problem
 from .solver import SupportOracle, fast_solver_options
 from .stance import Stance
+
+LOGGER = logging.getLogger(__name__)
+
+#: Default iteration budget of the 2D recursive projection. Polygons
+#: converge like :math:`1/n^2`: on 240 random static and robust polygons
+#: (CoM-ball bounded stances and bilateral grasps) the default
+#: ``tol = 1e-3`` took 42-79 iterations (median), 102 at worst.
+DEFAULT_MAX_ITER_2D = 500
+
+#: Default iteration budget of the recursive and bounds methods. Regions
+#: bounded by the CoM ball are curved and converge like :math:`1/n`
+#: (eq. 32): on 231 random stances (CoM-ball bounded ones and bilateral
+#: grasps, |G| = 4 or 8) the default ``tol = 1e-2`` took a median of
+#: 120-535 iterations and 966 at worst (the ball itself needs about
+#: 1000), 0.3-1.8 s (median) and up to 8 s on a shared 2-core AMD EPYC;
+#: the former budget of 500 missed 18-57 % of them, depending on the
+#: class. The budget is twice the worst case, with no default time
+#: limit, so that results do not depend on the machine's speed (pass
+#: ``time_limit`` to bound the time).
+DEFAULT_MAX_ITER_3D = 2000
+
+#: Default iteration budget of the prism method, whose iterations include
+#: the directions added to the CoM-ball polytopes (no SOCP): on 231 random
+#: stances ``tol = 1e-2`` took a median of 214-584 and 1154 at worst.
+DEFAULT_MAX_ITER_PRISMS = 3000
+
+#: Why a refinement stopped (:attr:`Region.stop_reason`).
+STOP_REASONS = frozenset({"tol", "abs_tol", "exact", "max_iter", "time_limit"})
+
+#: The stop reasons of a refinement that met the request.
+CONVERGED_REASONS = frozenset({"tol", "abs_tol", "exact"})
 
 
 class ConvexSet(Protocol):
@@ -67,7 +111,9 @@ class Region:
         method: ``"recursive"``, ``"bounds"`` or ``"prisms"``.
         inner: Inner approximation (conservative: certified points).
         outer: Outer approximation.
-        iterations: Refinement iterations after initialization.
+        iterations: Refinement iterations after initialization (support
+            SOCPs; for prisms also the directions added to the CoM-ball
+            polytopes).
         solver_calls: SOCPs solved.
         time_s: Wall time [s].
         timings: Split of the wall time [s] (e.g. ``"socp"``,
@@ -76,6 +122,20 @@ class Region:
         accelerations: Gravito-inertial vectors the region is robust to,
             (K, 3) [m/s^2]; for the bounds method, the ball's centre.
         radius: Radius of the ball G for the bounds method [m/s^2].
+        converged: True when the refinement met the request: the relative
+            gap is at most ``tol``, the absolute gap at most ``abs_tol``,
+            or no uncertainty is left. False when it stopped at
+            ``max_iter`` or ``time_limit`` (the approximations are still
+            certified, only coarser than requested), and for regions read
+            from a file that does not say (see
+            :func:`~robust_region.io.region_from_dict`).
+        tol: Requested relative gap [-] (area for polygons, volume for
+            polyhedra, of the final intersection for prisms); None when
+            unknown (older files).
+        abs_tol: Requested absolute gap [m^2] or [m^3] (0 for none).
+        stop_reason: Why the refinement stopped: ``"tol"``, ``"abs_tol"``,
+            ``"exact"`` (the approximations coincide), ``"max_iter"`` or
+            ``"time_limit"``; None when unknown (older files).
     """
 
     dimension: int
@@ -89,6 +149,10 @@ class Region:
     height: float | None = None
     accelerations: np.ndarray | None = None
     radius: float | None = None
+    converged: bool = False
+    tol: float | None = None
+    abs_tol: float = 0.0
+    stop_reason: str | None = None
 
     @property
     def measure_inner(self) -> float:
@@ -149,7 +213,19 @@ def as_acceleration_set(accelerations: Any) -> AccelerationSet:
     return explicit(accelerations)
 
 
-def _check_tolerances(tol: float, abs_tol: float, max_iter: int) -> None:
+def _check_tolerances(
+    tol: float,
+    abs_tol: float,
+    max_iter: int,
+    time_limit: float | None = None,
+) -> None:
+    """Validate the stopping criteria of a refinement.
+
+    Raises:
+        InvalidInputError: A negative or non-finite ``tol`` or ``abs_tol``,
+            a ``max_iter`` that is not an integer >= 0, or a
+            ``time_limit`` that is not a positive number of seconds.
+    """
     if not np.isfinite(tol) or tol < 0:
         raise InvalidInputError("tol", tol, "must be finite and >= 0")
     if not np.isfinite(abs_tol) or abs_tol < 0:
@@ -158,6 +234,112 @@ def _check_tolerances(tol: float, abs_tol: float, max_iter: int) -> None:
         raise InvalidInputError(
             "max_iter", max_iter, "must be an integer >= 0"
         )
+    if time_limit is not None and (
+        isinstance(time_limit, bool)
+        or not isinstance(time_limit, Real)
+        or math.isnan(time_limit)
+        or time_limit <= 0
+    ):
+        raise InvalidInputError(
+            "time_limit", time_limit, "must be None or a number > 0 [s]"
+        )
+
+
+def _remaining(time_limit: float | None, start: float) -> float | None:
+    """Seconds left of ``time_limit`` counted from ``start`` (perf_counter).
+
+    May be negative: the refinement then stops before its first step.
+    """
+    if time_limit is None:
+        return None
+    return float(time_limit) - (time.perf_counter() - start)
+
+
+class _Progress:
+    """A tqdm bar on stderr over a refinement, gap versus tol as postfix.
+
+    Args:
+        total: Iteration budget (the bar's length).
+        tol: Requested relative gap [-].
+        desc: Label of the bar.
+    """
+
+    #: Seconds between two postfix updates (formatting costs ~1 us).
+    POSTFIX_PERIOD = 0.1
+
+    def __init__(self, total: int, tol: float, desc: str) -> None:
+        self._bar = tqdm(
+            total=total,
+            desc=desc,
+            unit="it",
+            file=sys.stderr,
+            leave=False,
+            dynamic_ncols=True,
+        )
+        self._tol = tol
+        self._last = -math.inf
+
+    def __call__(self, gap: float) -> None:
+        """Count one iteration; ``gap`` is the relative gap [-] after it.
+
+        A non-finite ``gap`` (not known yet) is shown as ``?``.
+        """
+        self._bar.update(1)
+        now = time.perf_counter()
+        if now - self._last >= self.POSTFIX_PERIOD:
+            self._last = now
+            shown = f"{100 * gap:.3g} %" if math.isfinite(gap) else "?"
+            self._bar.set_postfix_str(
+                f"gap {shown} (tol {100 * self._tol:.3g} %)", refresh=False
+            )
+
+    def close(self) -> None:
+        """Remove the bar."""
+        self._bar.close()
+
+
+def _progress(
+    enabled: bool, total: int, tol: float, desc: str
+) -> _Progress | None:
+    """A :class:`_Progress` bar when ``enabled``, else None (no cost)."""
+    return _Progress(total, tol, desc) if enabled else None
+
+
+def _report(
+    function: str,
+    region: Region,
+    max_iter: int,
+    time_limit: float | None,
+) -> Region:
+    """Log one warning line when ``region`` did not meet its request.
+
+    Args:
+        function: Name of the public function, for the message.
+        region: The result.
+        max_iter: The iteration budget, for the message.
+        time_limit: The time budget [s], for the message.
+
+    Returns:
+        ``region``.
+    """
+    if not region.converged:
+        if region.stop_reason == "time_limit":
+            why = f"time_limit = {time_limit:g} s reached"
+        else:
+            why = f"max_iter = {max_iter} reached"
+        tol = math.nan if region.tol is None else region.tol
+        LOGGER.warning(
+            "%s: not converged: relative gap %.3g %% > tol %.3g %% after %d "
+            "iterations and %.3g s (%s); the inner and outer approximations "
+            "are certified but coarser than requested",
+            function,
+            100 * region.relative_gap,
+            100 * tol,
+            region.iterations,
+            region.time_s,
+            why,
+        )
+    return region
 
 
 def _default_height(stance: Stance) -> float:
@@ -179,11 +361,17 @@ def _polygon_region(
     accelerations: np.ndarray | None,
     height: float | None,
     *,
+    function: str,
     tol: float,
-    max_iter: int,
+    max_iter: int | None,
+    time_limit: float | None,
+    progress: bool,
     solver_options: Mapping[str, Any],
 ) -> Region:
-    _check_tolerances(tol, 0.0, max_iter)
+    """Shared body of :func:`static_polygon` and :func:`robust_polygon`."""
+    if max_iter is None:
+        max_iter = DEFAULT_MAX_ITER_2D
+    _check_tolerances(tol, 0.0, max_iter, time_limit)
     start = time.perf_counter()
     _check_stance_rank(stance)
     h = _default_height(stance) if height is None else float(height)
@@ -195,10 +383,20 @@ def _polygon_region(
         raise NoEquilibriumError(
             problem.accelerations, f"at CoM height {h:g} m"
         ) from exn
-    engine.run(tol=tol, max_iter=max_iter)
+    bar = _progress(progress, max_iter, tol, function)
+    try:
+        reason = engine.run(
+            tol=tol,
+            max_iter=max_iter,
+            time_limit=_remaining(time_limit, start),
+            on_step=bar,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
     inner, outer = engine.inner(), engine.outer()
     elapsed = time.perf_counter() - start
-    return Region(
+    region = Region(
         dimension=2,
         method="recursive",
         inner=inner,
@@ -212,15 +410,21 @@ def _polygon_region(
         },
         height=h,
         accelerations=problem.accelerations,
+        converged=reason in CONVERGED_REASONS,
+        tol=float(tol),
+        stop_reason=reason,
     )
+    return _report(function, region, max_iter, time_limit)
 
 
 def static_polygon(
     stance: Stance,
     *,
     tol: float = 1e-3,
-    max_iter: int = 500,
+    max_iter: int | None = None,
     height: float | None = None,
+    time_limit: float | None = None,
+    progress: bool = False,
     **solver_options: Any,
 ) -> Region:
     """Static stability polygon by recursive projection (section II-A).
@@ -235,28 +439,38 @@ def static_polygon(
     Args:
         stance: Contacts, mass, gravity and safeguards.
         tol: Stop when :math:`(A_{out} - A_{in}) / A_{in} \\le tol` [-].
-        max_iter: Maximum refinement iterations.
+        max_iter: Maximum refinement iterations (support SOCPs after the
+            three initial ones); None for :data:`DEFAULT_MAX_ITER_2D`.
         height: Cross-section height [m]; defaults to the CoM ball's centre
             height, else 0. Only matters for a non-vertical gravity or a
             CoM ball.
+        time_limit: Wall-time budget [s] from the call; the refinement
+            stops at the first iteration past it with ``converged=False``
+            (the initial queries always run). None for no limit.
+        progress: Show a tqdm bar on stderr over the refinement.
         **solver_options: Clarabel settings (e.g. ``tol_feas=1e-9``).
 
     Returns:
-        The polygon region (``dimension == 2``).
+        The polygon region (``dimension == 2``); ``converged`` says whether
+        it met ``tol``, and a warning is logged when it did not.
 
     Raises:
         EmptyRegionError: Collinear contacts or a flat region.
         NoEquilibriumError: The stance admits no static equilibrium.
         UnboundedRegionError: The region is unbounded (bilateral contacts
             without a CoM ball or force limit).
+        InvalidInputError: Bad ``tol``, ``max_iter`` or ``time_limit``.
         SolverError: Other solver failures.
     """
     return _polygon_region(
         stance,
         None,
         height,
+        function="static_polygon",
         tol=tol,
         max_iter=max_iter,
+        time_limit=time_limit,
+        progress=progress,
         solver_options=solver_options,
     )
 
@@ -267,7 +481,9 @@ def robust_polygon(
     height: float,
     *,
     tol: float = 1e-3,
-    max_iter: int = 500,
+    max_iter: int | None = None,
+    time_limit: float | None = None,
+    progress: bool = False,
     **solver_options: Any,
 ) -> Region:
     """Robust 2D polygon at a fixed CoM height (eq. 35-36).
@@ -282,7 +498,10 @@ def robust_polygon(
             an object with an ``accelerations`` attribute.
         height: CoM height :math:`h` [m].
         tol: Relative area gap [-].
-        max_iter: Maximum refinement iterations.
+        max_iter: Maximum refinement iterations; None for
+            :data:`DEFAULT_MAX_ITER_2D`.
+        time_limit: Wall-time budget [s] (see :func:`static_polygon`).
+        progress: Show a tqdm bar on stderr over the refinement.
         **solver_options: Clarabel settings.
 
     Returns:
@@ -293,8 +512,11 @@ def robust_polygon(
         stance,
         np.asarray(gs, dtype=float),
         height,
+        function="robust_polygon",
         tol=tol,
         max_iter=max_iter,
+        time_limit=time_limit,
+        progress=progress,
         solver_options=solver_options,
     )
 
@@ -302,25 +524,40 @@ def robust_polygon(
 def _recursive_region(
     problem: Any,
     *,
+    function: str,
     method: str,
     tol: float,
     abs_tol: float,
     max_iter: int,
+    time_limit: float | None,
+    progress: bool,
     solver_options: Mapping[str, Any],
     start: float,
     radius: float | None = None,
 ) -> Region:
+    """Algorithm 1 on a support problem (recursive and bounds methods)."""
     oracle = SupportOracle(problem, **fast_solver_options(solver_options))
     try:
         engine = RecursiveProjection3D(oracle)
     except InfeasibleError as exn:
         raise NoEquilibriumError(problem.accelerations) from exn
-    engine.run(tol=tol, abs_tol=abs_tol, max_iter=max_iter)
+    bar = _progress(progress, max_iter, tol, function)
+    try:
+        reason = engine.run(
+            tol=tol,
+            abs_tol=abs_tol,
+            max_iter=max_iter,
+            time_limit=_remaining(time_limit, start),
+            on_step=bar,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
     elapsed = time.perf_counter() - start
     timings = {key: float(value) for key, value in engine.timings.items()}
     timings["socp"] = oracle.time
     timings["geometry"] = elapsed - oracle.time
-    return Region(
+    region = Region(
         dimension=3,
         method=method,
         inner=engine.inner,
@@ -331,7 +568,12 @@ def _recursive_region(
         timings=timings,
         accelerations=problem.accelerations,
         radius=radius,
+        converged=reason in CONVERGED_REASONS,
+        tol=float(tol),
+        abs_tol=float(abs_tol),
+        stop_reason=reason,
     )
+    return _report(function, region, max_iter, time_limit)
 
 
 def robust_polyhedron(
@@ -341,7 +583,9 @@ def robust_polyhedron(
     method: str = "recursive",
     tol: float = 1e-2,
     abs_tol: float = 0.0,
-    max_iter: int = 500,
+    max_iter: int | None = None,
+    time_limit: float | None = None,
+    progress: bool = False,
     **solver_options: Any,
 ) -> Region:
     r"""Robust static stability polyhedron P for a polytope G (section V).
@@ -351,6 +595,10 @@ def robust_polyhedron(
     stance's safeguards); by convexity it is then robust to every
     acceleration of the polytope (Proposition 1).
 
+    Both methods stop when the relative volume gap of the returned pair,
+    :math:`(V_{out} - V_{in})/V_{in}`, is at most ``tol``: for the prisms
+    it is the gap of the final intersection, not of each base polygon.
+
     Args:
         stance: Contacts, mass and safeguards.
         accelerations: G as an
@@ -358,36 +606,55 @@ def robust_polyhedron(
             array of absolute vectors :math:`g_k` (K, 3) [m/s^2].
         method: ``"recursive"`` (Algorithm 1 on the stacked SOCP 19) or
             ``"prisms"`` (intersection of oblique prisms, section V-B).
-        tol: Recursive: stop at :math:`(V_{out} - V_{in})/V_{in} \le tol`.
-            Prisms: relative area gap of each base polygon [-].
-        abs_tol: Recursive: stop at :math:`V_{out} - V_{in} \le`
-            ``abs_tol`` [m^3].
-        max_iter: Maximum iterations (per base polygon for prisms).
+        tol: Stop at :math:`(V_{out} - V_{in})/V_{in} \le tol` [-].
+        abs_tol: Stop at :math:`V_{out} - V_{in} \le` ``abs_tol`` [m^3].
+        max_iter: Maximum iterations: support SOCPs after the initial
+            ones for the recursive method; for prisms, refinement steps
+            over all base polygons and the CoM-ball polytopes together
+            (a support SOCP on a base, or a direction added to the ball
+            polytopes). None for the method's default,
+            :data:`DEFAULT_MAX_ITER_3D` or :data:`DEFAULT_MAX_ITER_PRISMS`.
+        time_limit: Wall-time budget [s] from the call: the refinement
+            stops at the first iteration past it, with certified inner and
+            outer approximations and ``converged=False`` (the
+            initialization always runs). None for no limit.
+        progress: Show a tqdm bar on stderr over the refinement.
         **solver_options: Clarabel settings.
 
     Returns:
-        The 3D region.
+        The 3D region; ``converged`` says whether it met ``tol`` (or
+        ``abs_tol``), and a warning is logged when it did not.
 
     Raises:
         NoEquilibriumError: No CoM is robust for this G.
         EmptyRegionError: P is flat (e.g. collinear contacts).
         UnboundedRegionError: P is unbounded (missing safeguard).
         InvalidInputError: Bad arguments (a horizontal :math:`g_k` for
-            the prism method).
+            the prism method, a bad ``tol``, ``max_iter`` or
+            ``time_limit``).
         SolverError, GeometryError: Numerical failures.
     """
     G = as_acceleration_set(accelerations)
-    _check_tolerances(tol, abs_tol, max_iter)
+    if max_iter is None:
+        max_iter = (
+            DEFAULT_MAX_ITER_PRISMS
+            if method == "prisms"
+            else DEFAULT_MAX_ITER_3D
+        )
+    _check_tolerances(tol, abs_tol, max_iter, time_limit)
     start = time.perf_counter()
     _check_stance_rank(stance)
     if method == "recursive":
         problem = build_support_problem(stance, G.accelerations)
         return _recursive_region(
             problem,
+            function="robust_polyhedron",
             method="recursive",
             tol=tol,
             abs_tol=abs_tol,
             max_iter=max_iter,
+            time_limit=time_limit,
+            progress=progress,
             solver_options=solver_options,
             start=start,
         )
@@ -397,12 +664,16 @@ def robust_polyhedron(
         )
     from .prisms import prism_intersection
 
+    bar = _progress(progress, max_iter, tol, "robust_polyhedron (prisms)")
     try:
         result = prism_intersection(
             stance,
             G,
             tol=tol,
+            abs_tol=abs_tol,
             max_iter=max_iter,
+            time_limit=_remaining(time_limit, start),
+            on_step=bar,
             solver_options=solver_options,
         )
     except InfeasibleError as exn:
@@ -411,10 +682,13 @@ def robust_polyhedron(
         if isinstance(exn, NoEquilibriumError):
             raise
         raise NoEquilibriumError(G.accelerations, str(exn)) from exn
+    finally:
+        if bar is not None:
+            bar.close()
     elapsed = time.perf_counter() - start
     timings = dict(result["timings"])
     timings["geometry"] = elapsed - timings["socp"]
-    return Region(
+    region = Region(
         dimension=3,
         method="prisms",
         inner=result["inner"],
@@ -424,7 +698,12 @@ def robust_polyhedron(
         time_s=elapsed,
         timings=timings,
         accelerations=G.accelerations,
+        converged=result["stop_reason"] in CONVERGED_REASONS,
+        tol=float(tol),
+        abs_tol=float(abs_tol),
+        stop_reason=result["stop_reason"],
     )
+    return _report("robust_polyhedron", region, max_iter, time_limit)
 
 
 def bounds_polyhedron(
@@ -433,7 +712,9 @@ def bounds_polyhedron(
     *,
     tol: float = 1e-2,
     abs_tol: float = 0.0,
-    max_iter: int = 500,
+    max_iter: int | None = None,
+    time_limit: float | None = None,
+    progress: bool = False,
     **solver_options: Any,
 ) -> Region:
     r"""Conservative robust polyhedron for a ball G (eq. 8 as the SOCP 18).
@@ -449,7 +730,9 @@ def bounds_polyhedron(
         radius: Ball radius :math:`r > 0` [m/s^2].
         tol: Relative volume gap [-].
         abs_tol: Absolute volume gap [m^3].
-        max_iter: Maximum iterations.
+        max_iter: Maximum iterations; None for :data:`DEFAULT_MAX_ITER_3D`.
+        time_limit: Wall-time budget [s] (see :func:`robust_polyhedron`).
+        progress: Show a tqdm bar on stderr over the refinement.
         **solver_options: Clarabel settings.
 
     Returns:
@@ -458,16 +741,21 @@ def bounds_polyhedron(
     from ._validation import as_positive
 
     r = as_positive("radius", radius)
-    _check_tolerances(tol, abs_tol, max_iter)
+    if max_iter is None:
+        max_iter = DEFAULT_MAX_ITER_3D
+    _check_tolerances(tol, abs_tol, max_iter, time_limit)
     start = time.perf_counter()
     _check_stance_rank(stance)
     problem = build_support_problem(stance, bounds_radius=r)
     return _recursive_region(
         problem,
+        function="bounds_polyhedron",
         method="bounds",
         tol=tol,
         abs_tol=abs_tol,
         max_iter=max_iter,
+        time_limit=time_limit,
+        progress=progress,
         solver_options=solver_options,
         start=start,
         radius=r,

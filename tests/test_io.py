@@ -97,3 +97,68 @@ def test_region_format_errors():
         region_from_dict({"format": "other"})
     with pytest.raises(FormatError, match="dimension"):
         region_from_dict({"format": "robust_region/region-v1", "dimension": 4})
+
+
+CONVERGENCE_KEYS = ("converged", "gap", "tol", "abs_tol", "stop_reason")
+
+
+@pytest.fixture(scope="module")
+def regions(paper):
+    """A converged polygon and a polyhedron stopped by max_iter."""
+    G = acc.lozenge(0.55, paper.gravity)
+    return (
+        static_polygon(paper, tol=1e-3),
+        robust_polyhedron(paper, G, tol=1e-3, max_iter=10),
+    )
+
+
+def test_region_round_trip_keeps_convergence(regions):
+    for region in regions:
+        doc = json.loads(json.dumps(region_to_dict(region)))
+        assert doc["converged"] is region.converged
+        assert doc["gap"] == pytest.approx(region.relative_gap)
+        assert doc["tol"] == region.tol
+        assert doc["abs_tol"] == 0.0
+        assert doc["stop_reason"] == region.stop_reason
+        back = region_from_dict(doc)
+        assert back.converged is region.converged
+        assert back.tol == region.tol
+        assert back.stop_reason == region.stop_reason
+        assert back.relative_gap == pytest.approx(region.relative_gap)
+    assert [r.converged for r in regions] == [True, False]
+
+
+def test_old_region_document_is_read(regions):
+    """Documents written before the convergence keys existed."""
+    for region in regions:
+        doc = region_to_dict(region)
+        for key in CONVERGENCE_KEYS:
+            del doc[key]
+        back = region_from_dict(doc)
+        assert back.converged is False  # nobody recorded a request
+        assert back.tol is None and back.stop_reason is None
+        assert back.abs_tol == 0.0
+        # With the request known, convergence is inferred from the gap.
+        doc["tol"] = 1e-3
+        assert region_from_dict(doc).converged is region.converged
+
+
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("converged", "yes"),
+        ("converged", 1),
+        ("tol", -1.0),
+        ("tol", "small"),
+        ("gap", float("nan")),
+        ("abs_tol", -0.5),
+        ("stop_reason", "bored"),
+    ],
+)
+def test_region_convergence_errors_name_the_key(regions, key, value):
+    doc = region_to_dict(regions[0])
+    doc[key] = value
+    with pytest.raises(FormatError) as info:
+        region_from_dict(doc)
+    assert info.value.key == key
+    assert str(info.value).startswith(key)

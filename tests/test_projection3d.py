@@ -391,3 +391,37 @@ def test_rebuild_failure_raises(monkeypatch):
     monkeypatch.setattr(p3, "polyhedron_from_halfspaces", broken)
     with pytest.raises(GeometryError, match="simulated inconsistency"):
         rp.step()
+
+
+def test_run_reports_why_it_stopped():
+    M, c = random_ellipsoid(3)
+    rp = RecursiveProjection3D(ellipsoid_oracle(M, c))
+    assert rp.run(tol=0.0, max_iter=4) == "max_iter"
+    assert rp.iterations == 4
+    assert rp.run(tol=0.2) == "tol"
+    assert rp.relative_gap <= 0.2
+    assert rp.run(tol=0.0, abs_tol=1e3) == "abs_tol"
+    before = rp.iterations
+    assert rp.run(tol=0.0, time_limit=-1.0) == "time_limit"
+    assert rp.iterations == before
+    V = np.random.default_rng(0).normal(size=(10, 3))
+    exact = RecursiveProjection3D(polytope_oracle(V))
+    # Converged: the gap is 0 (up to rounding, when no volume is left).
+    assert exact.run(tol=0.0, max_iter=500) in {"tol", "exact"}
+    assert exact.converged
+
+
+def test_run_time_limit_keeps_the_sandwich():
+    M, c = random_ellipsoid(4)
+    rp = RecursiveProjection3D(ellipsoid_oracle(M, c))
+    gaps = []
+    start = time.perf_counter()
+    reason = rp.run(
+        tol=0.0, max_iter=10**9, time_limit=0.1, on_step=gaps.append
+    )
+    assert reason == "time_limit"
+    assert time.perf_counter() - start < 0.1 + 0.5
+    assert len(gaps) == rp.iterations > 0
+    assert gaps[-1] == pytest.approx(rp.relative_gap)
+    assert np.all(in_ellipsoid(M, c, rp.inner.vertices, tol=1e-9))
+    assert rp.outer.contains(rp.inner.vertices, tol=1e-9).all()

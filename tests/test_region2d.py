@@ -1,9 +1,12 @@
 """2D static polygon: analytic cases, cddlib cross-check, certificates."""
 
+import logging
+
 import cdd
 import numpy as np
 import pytest
 
+from robust_region import accelerations as acc
 from robust_region.contacts import Contact
 from robust_region.equilibrium import (
     contact_matrix,
@@ -12,12 +15,13 @@ from robust_region.equilibrium import (
 )
 from robust_region.exceptions import (
     EmptyRegionError,
+    InvalidInputError,
     NoEquilibriumError,
     UnboundedRegionError,
 )
 from robust_region.feasibility import equilibrium_slack, is_in_equilibrium
 from robust_region.polygon import Polygon
-from robust_region.region import static_polygon
+from robust_region.region import robust_polygon, static_polygon
 from robust_region.stance import Stance
 
 
@@ -155,3 +159,60 @@ def test_no_equilibrium_raises():
 def test_slack_sign(paper):
     assert equilibrium_slack(paper, [0.0, 0.0, 0.0]) > 0
     assert equilibrium_slack(paper, [2.0, 0.0, 0.0]) < 0
+
+
+# -- results say whether they met the request ---------------------------------
+
+LOGGER_NAME = "robust_region.region"
+
+
+def _warnings(caplog):
+    return [
+        r
+        for r in caplog.records
+        if r.name == LOGGER_NAME and r.levelno >= logging.WARNING
+    ]
+
+
+def test_converged_polygon_says_so(paper, caplog):
+    with caplog.at_level(logging.WARNING, logger=LOGGER_NAME):
+        region = static_polygon(paper, tol=1e-3, max_iter=None)  # default
+    assert region.converged and region.stop_reason == "tol"
+    assert region.tol == 1e-3 and region.relative_gap <= 1e-3
+    assert not _warnings(caplog)
+
+
+@pytest.mark.parametrize("robust", [False, True])
+def test_tiny_max_iter_is_not_converged_and_warns_once(paper, robust, caplog):
+    with caplog.at_level(logging.WARNING, logger=LOGGER_NAME):
+        if robust:
+            G = acc.lozenge(0.55, paper.gravity)
+            region = robust_polygon(paper, G, 0.1, tol=1e-4, max_iter=4)
+            name = "robust_polygon"
+        else:
+            region = static_polygon(paper, tol=1e-4, max_iter=4)
+            name = "static_polygon"
+    assert not region.converged and region.stop_reason == "max_iter"
+    assert region.iterations == 4
+    (record,) = _warnings(caplog)
+    message = record.getMessage()
+    assert message.startswith(f"{name}: not converged")
+    assert f"{100 * region.relative_gap:.3g} %" in message
+    assert "tol 0.01 %" in message and "max_iter = 4" in message
+    assert np.all(region.outer.contains(region.inner.vertices, tol=1e-9))
+
+
+def test_time_limit_stops_cleanly_with_certificates(paper):
+    limit = 0.2
+    region = static_polygon(paper, tol=0.0, max_iter=10**9, time_limit=limit)
+    assert region.stop_reason == "time_limit" and not region.converged
+    assert region.time_s < limit + 0.5
+    assert np.all(region.outer.contains(region.inner.vertices, tol=1e-9))
+    h = region.height
+    for v in region.inner.vertices[:: max(1, len(region.inner.vertices) // 5)]:
+        assert is_in_equilibrium(paper, [v[0], v[1], h])
+
+
+def test_bad_time_limit_raises(paper):
+    with pytest.raises(InvalidInputError, match="time_limit"):
+        static_polygon(paper, time_limit=-1.0)

@@ -1,6 +1,7 @@
 """3D robust polyhedron: certificates, method agreement, monotonicity."""
 
 import json
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -64,10 +65,12 @@ def test_inner_inside_outer(paper_P):
 
 def test_prisms_agree_with_recursive(paper, paper_P):
     prisms = robust_polyhedron(
-        paper, acc.lozenge(0.55, paper.gravity), method="prisms", tol=1e-3
+        paper, acc.lozenge(0.55, paper.gravity), method="prisms", tol=1e-2
     )
+    assert prisms.converged and prisms.relative_gap <= 1e-2
     assert symmetric_difference(prisms.inner, paper_P.inner) <= 0.02
     assert np.all(paper_P.outer.contains(prisms.inner.vertices, tol=1e-6))
+    assert np.all(prisms.outer.contains(paper_P.inner.vertices, tol=1e-6))
 
 
 def test_static_G_gives_prism_of_static_polygon(paper):
@@ -154,7 +157,7 @@ def test_unseen_style_stances(make, rng):
     region = robust_polyhedron(stance, G, tol=1e-2)
     assert region.relative_gap <= 1e-2
     certify(stance, region, G, rng, n_vertices=6)
-    prisms = robust_polyhedron(stance, G, method="prisms", tol=1e-3)
+    prisms = robust_polyhedron(stance, G, method="prisms", tol=1e-2)
     assert symmetric_difference(prisms.inner, region.inner) <= 0.02
 
 
@@ -217,7 +220,7 @@ def test_force_limit_applies_to_each_force_set(paper, rng):
     region = robust_polyhedron(tight, G, tol=1e-2)
     loose = robust_polyhedron(paper, G, tol=1e-2)
     assert region.measure_outer < 0.95 * loose.measure_inner  # it binds
-    prisms = robust_polyhedron(tight, G, method="prisms", tol=1e-3)
+    prisms = robust_polyhedron(tight, G, method="prisms", tol=1e-2)
     assert symmetric_difference(prisms.inner, region.inner) <= 0.02
     certify(tight, region, G, rng, n_vertices=6)
 
@@ -251,5 +254,126 @@ def test_hard_stances_regression(case, rng):
         return
     assert np.all(region.outer.contains(region.inner.vertices, tol=1e-7))
     certify(stance, region, G, rng, n_vertices=4, beyond=1.05)
-    prisms = robust_polyhedron(stance, G, method="prisms", tol=1e-3)
+    prisms = robust_polyhedron(stance, G, method="prisms", tol=1e-2)
     assert symmetric_difference(prisms.inner, region.inner) <= 0.05
+
+
+# -- results say whether they met the request ---------------------------------
+
+LOGGER_NAME = "robust_region.region"
+
+
+def _warnings(caplog):
+    return [
+        r
+        for r in caplog.records
+        if r.name == LOGGER_NAME and r.levelno >= logging.WARNING
+    ]
+
+
+def test_converged_region_says_so(paper, paper_P, caplog):
+    assert paper_P.converged
+    assert paper_P.stop_reason == "tol"
+    assert paper_P.tol == 5e-3
+    assert paper_P.abs_tol == 0.0
+    with caplog.at_level(logging.WARNING, logger=LOGGER_NAME):
+        region = bounds_polyhedron(paper, 0.1, tol=5e-2)
+    assert region.converged and region.relative_gap <= 5e-2
+    assert not _warnings(caplog)
+
+
+@pytest.mark.parametrize("method", ["recursive", "prisms", "bounds"])
+def test_tiny_max_iter_is_not_converged_and_warns_once(paper, method, caplog):
+    G = acc.lozenge(0.55, paper.gravity)
+    with caplog.at_level(logging.WARNING, logger=LOGGER_NAME):
+        if method == "bounds":
+            region = bounds_polyhedron(paper, 0.1, tol=1e-3, max_iter=3)
+        else:
+            region = robust_polyhedron(
+                paper, G, method=method, tol=1e-3, max_iter=3
+            )
+    assert not region.converged
+    assert region.stop_reason == "max_iter"
+    assert region.relative_gap > 1e-3
+    assert region.iterations <= 3
+    (record,) = _warnings(caplog)
+    message = record.getMessage()
+    assert "\n" not in message
+    assert "not converged" in message
+    assert f"{100 * region.relative_gap:.3g} %" in message
+    assert "tol 0.1 %" in message
+    assert "max_iter = 3" in message
+    assert np.all(region.outer.contains(region.inner.vertices, tol=1e-7))
+
+
+def test_abs_tol_counts_as_converged(paper):
+    G = acc.lozenge(0.55, paper.gravity)
+    region = robust_polyhedron(paper, G, tol=0.0, abs_tol=0.05)
+    assert region.converged and region.stop_reason == "abs_tol"
+    assert region.measure_outer - region.measure_inner <= 0.05
+
+
+@pytest.mark.parametrize("method", ["recursive", "prisms"])
+def test_time_limit_stops_cleanly_with_certificates(
+    paper, method, rng, caplog
+):
+    G = acc.lozenge(0.55, paper.gravity)
+    limit = 0.3
+    with caplog.at_level(logging.WARNING, logger=LOGGER_NAME):
+        region = robust_polyhedron(
+            paper, G, method=method, tol=0.0, max_iter=10**6, time_limit=limit
+        )
+    assert region.stop_reason == "time_limit"
+    assert not region.converged
+    # One step (recursive) or one intersection (prisms) past the limit at
+    # most; generous for a loaded machine.
+    assert region.time_s < limit + 0.5
+    (record,) = _warnings(caplog)
+    assert "time_limit = 0.3 s" in record.getMessage()
+    assert np.all(region.outer.contains(region.inner.vertices, tol=1e-7))
+    assert region.measure_inner <= region.measure_outer
+    certify(paper, region, G, rng, n_vertices=4, beyond=1.02)
+
+
+@pytest.mark.parametrize(
+    "value", [0, -1.0, float("nan"), "1", True, [1.0]], ids=repr
+)
+def test_bad_time_limit_raises(paper, value):
+    with pytest.raises(InvalidInputError, match="time_limit") as info:
+        robust_polyhedron(paper, acc.static(paper.gravity), time_limit=value)
+    assert info.value.field == "time_limit"
+
+
+def test_progress_bar_on_stderr(paper, capsys):
+    G = acc.lozenge(0.55, paper.gravity)
+    robust_polyhedron(paper, G, tol=1e-1, progress=True)
+    assert "robust_polyhedron" in capsys.readouterr().err
+    robust_polyhedron(paper, G, tol=1e-1)
+    assert capsys.readouterr().err == ""
+
+
+def test_prisms_tol_is_the_3d_gap(paper):
+    """The per-base tolerance used to leave a 2.8 % 3D gap at tol 1 %."""
+    G = acc.lozenge(0.55, paper.gravity)
+    region = robust_polyhedron(paper, G, method="prisms", tol=1e-2)
+    assert region.converged and region.stop_reason == "tol"
+    assert region.relative_gap <= 1e-2
+    assert region.tol == 1e-2
+
+
+@settings(
+    max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+@given(st.data())
+def test_property_prisms_meet_the_3d_tol(data):
+    stance = _random_stance(data)
+    G = acc.lozenge(0.5, stance.gravity)
+    try:
+        region = robust_polyhedron(stance, G, method="prisms", tol=2e-2)
+    except (NoEquilibriumError, EmptyRegionError):
+        return  # a legitimate outcome for a random stance
+    assert region.converged
+    assert region.relative_gap <= 2e-2
+    assert np.all(region.outer.contains(region.inner.vertices, tol=1e-7))
+    rng = np.random.default_rng(2)
+    certify(stance, region, G, rng, n_vertices=4, beyond=1.05)
