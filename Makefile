@@ -5,12 +5,12 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint paper bench clean chromium
+.PHONY: demo test lint paper bench clean chromium wheel
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,dev]'
+	$(BIN)/python -m pip install --quiet -e '.[all,test,dev]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -24,7 +24,8 @@ chromium:
 	     apt-get install -y -qq chromium >/dev/null) \
 	    || echo "chromium not installed: the browser test will skip"; }
 
-test: $(STAMP) chromium
+# The suite, after ruff and mypy (CI runs exactly this).
+test: $(STAMP) chromium lint
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile tests
 
 lint: $(STAMP)
@@ -35,5 +36,10 @@ lint: $(STAMP)
 paper: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py
 
+# A wheel in dist/ (setuptools' build/ folder is removed after).
+wheel: $(STAMP)
+	$(BIN)/python -m pip wheel --quiet --no-deps --wheel-dir dist .
+	rm -rf build
+
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) out build dist

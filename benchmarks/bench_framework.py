@@ -3,7 +3,7 @@
 Two targets of the posture-framework issue, each against a baseline run
 in the same script:
 
-* **cold**: ``posegen solve examples/talos_feet_hand.json --robust``
+* **cold**: ``posegen solve talos_feet_hand --robust``
   (self-collision, robust, end to end in a new process) within 2x of a
   new process that merely imports Pinocchio and loads talos with its
   collision meshes (``pin.buildModelsFromUrdf``). Both run alternately as
@@ -37,7 +37,7 @@ from posegen.scenario import load_scenario
 from posegen.solve import solve_posture
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENARIO = ROOT / "examples" / "talos_feet_hand.json"
+SCENARIO = ROOT / "posegen" / "scenarios" / "talos_feet_hand.json"
 COLD_RATIO_TARGET = 2.0  # [-]
 WARM_TARGET = 0.25  # [s]
 

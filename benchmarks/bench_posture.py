@@ -16,7 +16,10 @@ from posegen.scenario import load_scenario
 from posegen.solve import solve_posture
 
 SCENARIO = (
-    Path(__file__).resolve().parents[1] / "examples" / ("talos_feet_hand.json")
+    Path(__file__).resolve().parents[1]
+    / "posegen"
+    / "scenarios"
+    / ("talos_feet_hand.json")
 )
 
 

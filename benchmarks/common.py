@@ -24,7 +24,6 @@ import os
 import platform
 import statistics
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
@@ -173,25 +172,16 @@ def _clean(value: Any) -> Any:
 
 
 def write_text_atomic(path: Path, text: str) -> Path:
-    """Write a text file through a temporary file and a rename.
+    """Write a text file atomically (:func:`robust_region.files.write_text`).
 
-    An interrupted run leaves the previous file intact; the result is
-    readable by everyone (0644), as a plain write would leave it.
+    An interrupted run leaves the previous file intact; the parent folder
+    is created if missing.
     """
+    from robust_region.files import write_text
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(
-        dir=path.parent, prefix=path.name, suffix=".tmp"
-    )
-    try:
-        with os.fdopen(handle, "w") as stream:
-            stream.write(text)
-        os.chmod(temporary, 0o644)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
+    return write_text(path, text)
 
 
 def write_json(name: str, data: Mapping[str, Any]) -> Path:
@@ -208,8 +198,9 @@ def write_json(name: str, data: Mapping[str, Any]) -> Path:
     payload = dict(data)
     payload.setdefault("machine", machine_info())
     path = output_dir() / f"{name}.json"
-    path.write_text(json.dumps(_clean(payload), indent=2) + "\n")
-    return path
+    return write_text_atomic(
+        path, json.dumps(_clean(payload), indent=2) + "\n"
+    )
 
 
 def save_figure(figure: Any, name: str) -> Path:

@@ -41,6 +41,7 @@ OWN = (
     "fig13_14_robust2d",
     "sec9_postures",
     "bench_framework",
+    "bench_batch",
 )
 
 #: Scripts written by other modules, run as subprocesses.
@@ -59,43 +60,38 @@ TITLES = {
     "fig13_14_robust2d": "Robust 2D versus 3D (section VIII-C, Figs. 13-14)",
     "sec9_postures": "Posture generation (section IX)",
     "bench_framework": "Posture framework: cold solve and warm re-solve",
+    "bench_batch": "Scale-out: regions of random stances on Dask",
     "fig08_sampling": "Fig. 8: P versus sampling",
     "fig12_morphing": "Fig. 12: morphing",
     "bench_kinematics": "posegen kinematics timings",
     "bench_posture": "posegen posture generator timings",
 }
 
-#: Why our numbers differ from the paper's, per script.
-NOTES = {
-    "bench_static": (
-        "The area agrees with the authors' code (0.29078 m^2) to the "
-        "requested 1e-3 gap. Times are for clarabel (the authors: CVXOPT "
-        "through stabilipy) on this machine; the polygon needs ~80 SOCPs "
-        "of ~0.3 ms each plus the Python geometry, so the 10 ms target is "
-        "missed by the SOCP count alone (see the split in the JSON)."
-    ),
-    "bench_robust": (
-        "G convention: `acc.lozenge(gm)` is g + (+-gm, 0, 0), "
-        "g + (0, +-gm, 0), the 4 vertices of the authors' code; the "
-        "text's g_i = [+-gm, +-gm, g] is `acc.square(gm)`, a set sqrt(2) "
-        "wider, so its P is smaller. With the lozenge the gap after 50 "
-        "iterations falls in the authors' 0.032-0.048 m^3 range (paper: "
-        "0.043 m^3). Our times are far below the paper's (compiled "
-        "clarabel instead of CVXOPT, vectorized incremental geometry) but "
-        "above the targets: the per-iteration geometry of "
-        "`RecursiveProjection3D` (qhull incremental hull + facet merging, "
-        "dense clipping incidence, consistency checks) grows with the "
-        "number of planes and dominates after ~100 iterations (see the "
-        "Fig. 7 split: 'hull'). Table I uses ball polytopes of radius "
-        "0.55 m/s^2 (regular for 4 and 6 vertices, Fibonacci otherwise) "
-        "and the bounds formulation at r = 0.1 m/s^2 (eq. 8 is so "
-        "conservative that P is empty from r ~ 0.4 on this stance); "
-        "timings are per 50 random directions with a warm solver. The "
-        "prism experiment compares the inner approximations (eq. 31) with "
-        "the recursive reference; the reference is capped in wall time "
-        "(its reached gap is in the JSON). Fig. 9: the paper fits "
-        "147/(0.7 n)^1.1; eq. (32) predicts a slope of -1 in 3D."
-    ),
+#: The robust polyhedron's conventions (after its targets sentence).
+ROBUST_NOTE = (
+    "G convention: `acc.lozenge(gm)` is g + (+-gm, 0, 0), g + (0, +-gm, 0),"
+    " the 4 vertices of the authors' code; the text's g_i = [+-gm, +-gm, g]"
+    " is `acc.square(gm)`, a set sqrt(2) wider, so its P is smaller. With "
+    "the lozenge the gap after 50 iterations falls in the authors' "
+    "0.032-0.048 m^3 range (paper: 0.043 m^3). Our times are far below the "
+    "paper's (compiled clarabel instead of CVXOPT, vectorized incremental "
+    "geometry); the per-iteration geometry of `RecursiveProjection3D` grows"
+    " with the number of planes (see the Fig. 7 split). Table I uses ball "
+    "polytopes of radius 0.55 m/s^2 (regular for 4 and 6 vertices, "
+    "Fibonacci otherwise) and the bounds formulation at r = 0.1 m/s^2 (eq. "
+    "8 is so conservative that P is empty from r ~ 0.4 on this stance); "
+    "timings are per 50 random directions with a warm solver. The prism "
+    "experiment compares the inner approximations (eq. 31) with the "
+    "recursive reference; the reference is capped in wall time (its reached"
+    " gap is in the JSON). Fig. 9: the paper fits 147/(0.7 n)^1.1; eq. (32)"
+    " predicts a slope of -1 in 3D."
+)
+
+#: Why our numbers differ from the paper's, per script: a text, or a
+#: function of the script's result that words it from the numbers.
+NOTES: dict[str, Any] = {
+    "bench_static": lambda result: _static_note(result),
+    "bench_robust": lambda result: _targets_note(result) + " " + ROBUST_NOTE,
     "fig04_05_06_regions": (
         "Same stance as the paper; volumes are inner approximations at the "
         "stated gap. Fig. 5 reproduces the fast isotropic shrinking of the "
@@ -117,12 +113,58 @@ NOTES = {
         "the part of the error due only to the ball. The robust prism is "
         "neither inside nor outside P, as the paper notes."
     ),
+    "bench_batch": (
+        "Random stances (robust_region.examples.random_stance, seed 0), "
+        "lozenge 0.5 m/s^2, tol 1e-2, in one run: a plain loop over "
+        "robust_polyhedron, then the same stances through `run_batch` in "
+        "process and on LocalClusters of 1 and 2 single-threaded worker "
+        "processes (start-up excluded). The plan for 10^5 - 10^6 stances "
+        "derived from these numbers is out/SCALE.md."
+    ),
     "sec9_postures": (
-        "Scenarios from examples/talos_*.json (random contacts in the "
-        "paper; fixed here). The robust CoM should move away from the "
+        "Scenarios from posegen/scenarios/talos_*.json (random contacts in "
+        "the paper; fixed here). The robust CoM should move away from the "
         "static edges and lower."
     ),
 }
+
+
+def _targets_note(result: dict[str, Any]) -> str:
+    """One sentence: which rows with a target meet it, which miss it."""
+    met, missed = [], []
+    for entry in result.get("rows", []):
+        if entry.get("target") is None or entry.get("ours") is None:
+            continue
+        text = f"{entry['experiment']} ({entry['ours']:.3g} {entry['unit']}"
+        text += f" vs {entry['target']:.3g})"
+        (met if entry.get("meets_target") else missed).append(text)
+    parts = []
+    if met:
+        parts.append("Targets met: " + "; ".join(met) + ".")
+    if missed:
+        parts.append("Targets missed: " + "; ".join(missed) + ".")
+    return " ".join(parts)
+
+
+def _static_note(result: dict[str, Any]) -> str:
+    """The static polygon's note, worded from its measured numbers."""
+    time_ms = result["time"]["median_s"] * 1e3
+    socp_ms = result["split_s"]["socp"] * 1e3
+    geometry_ms = result["split_s"]["geometry"] * 1e3
+    verdict = (
+        f"meets the 10 ms target ({time_ms:.1f} ms)"
+        if time_ms <= 10.0
+        else f"misses the 10 ms target ({time_ms:.1f} ms)"
+    )
+    return (
+        f"The area agrees with the authors' code (0.29078 m^2) to the "
+        f"requested 1e-3 gap ({result['area_inner_m2']:.5f} m^2 inner, "
+        f"{result['area_outer_m2']:.5f} m^2 outer). Times are for "
+        "clarabel (the authors: CVXOPT through stabilipy) on this "
+        f"machine; the polygon needs {result['solver_calls']} SOCPs "
+        f"({socp_ms:.1f} ms) plus {geometry_ms:.1f} ms of geometry and "
+        f"{verdict}."
+    )
 
 
 def run_own(name: str, quick: bool) -> dict[str, Any]:
@@ -303,7 +345,9 @@ def write_report(
         lines.append(f"Status: ok, {entry['time_s']:.1f} s.")
         lines.append("")
         if name in NOTES:
-            lines += [NOTES[name], ""]
+            note = NOTES[name]
+            text = note(entry["result"]) if callable(note) else note
+            lines += [text, ""]
         rows = entry["result"].get("rows", [])
         if rows:
             lines += summary_table(rows) + [""]

@@ -1,8 +1,9 @@
 """Section IX: static versus robust postures of talos (Fig. 15).
 
 Runs ``posegen compare SCENARIO.json --out DIR`` on the three
-``examples/talos_*.json`` scenarios (both feet; both feet and a hand; one
-foot and a hand) and collects their Markdown tables and JSON summaries.
+``posegen/scenarios/talos_*.json`` scenarios (both feet; both feet and a
+hand; one foot and a hand) and collects their Markdown tables and JSON
+summaries.
 The paper's qualitative finding to look for: the robust CoM moves away
 from the edges of the static region and down, and the contact forces are
 more evenly spread. Quick mode runs the first scenario only.
@@ -24,7 +25,7 @@ from common import output_dir, print_rows, quick_flag, row, write_json
 
 from posegen.compare import paper_claims
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[1] / "posegen" / "scenarios"
 SCENARIOS = ("talos_feet", "talos_feet_hand", "talos_foot_hand")
 TIMEOUT = 300.0  # per scenario [s]
 

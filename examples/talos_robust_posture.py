@@ -14,11 +14,9 @@ from posegen import (
     posture_to_dict,
 )
 
-HERE = Path(__file__).parent
 
-
-def main(scenario_path: Path = HERE / "talos_feet_hand.json") -> None:
-    """Solve S and R for one scenario and print the comparison table."""
+def main(scenario_path: Path | str = "talos_feet_hand") -> None:
+    """Solve S and R for one scenario (a file or a shipped name)."""
     scenario = load_scenario(scenario_path)
     comparison = compare_scenario(scenario)
     print(comparison_markdown([comparison]))
@@ -28,5 +26,4 @@ def main(scenario_path: Path = HERE / "talos_feet_hand.json") -> None:
 
 
 if __name__ == "__main__":
-    default = HERE / "talos_feet_hand.json"
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else default)
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else "talos_feet_hand")

@@ -9,7 +9,7 @@ force set per acceleration of G.
 Typical use::
 
     from posegen import load_scenario, solve_posture
-    scenario = load_scenario("examples/talos_feet_hand.json")
+    scenario = load_scenario("talos_feet_hand")  # a shipped scenario
     problem = scenario.build(robust=True)
     solution = solve_posture(problem)
 
@@ -23,6 +23,8 @@ posture and its multipliers. :func:`solve_sequence` chains stances.
 The viewer lives in :mod:`posegen.visualization` (imports meshcat), which
 this package does not import.
 """
+
+from robust_region import __version__
 
 from .batch import BatchRecord, solve_batch
 from .blocks import BuildContext, ProblemData, Rows
@@ -70,6 +72,7 @@ __all__ = [
     "SymbolicKinematics",
     "UnknownFrameError",
     "UnsupportedJointError",
+    "__version__",
     "build_posture_problem",
     "compare_scenario",
     "comparison_markdown",

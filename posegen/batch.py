@@ -1,4 +1,4 @@
-"""Solve many scenario files in one process, resumably.
+"""Solve many scenario files, in this process or on Dask, resumably.
 
 :func:`solve_batch` solves every scenario file in the static and/or
 robust mode and writes, in an output directory ``DIR``:
@@ -10,14 +10,18 @@ robust mode and writes, in an output directory ``DIR``:
   ``-2``, ``-3``, ... in the order given;
 - ``DIR/index.jsonl``: one JSON record (:class:`BatchRecord`) per solve,
   ``"status": "ok"`` or the class name of the error that stopped it;
-- ``DIR/.index.lock``, locked (``flock``) while a batch writes ``DIR``.
+- ``DIR/.index.lock``, locked (``flock``) while a batch writes ``DIR``
+  (:class:`robust_region.store.ResultStore`).
 
-Everything stays in one process, so the robot models
+By default everything stays in one process, so the robot models
 (:func:`robots.load_robot`) and their symbolic kinematics are built once
-for all scenarios. Result files are replaced atomically (a temporary file
-in ``DIR``, fsync, :func:`os.replace`) before their record is appended,
-and each record is flushed and fsynced as one line: a killed batch loses
-at most the solve in progress. Rerunning the same batch resumes it: a
+for all scenarios; with ``workers`` / ``scheduler`` / ``client`` the
+solves run on a Dask cluster (:mod:`robust_region.scale`), each worker
+process building each robot once, and the driver writes the results as
+they complete. Result files are replaced atomically (a temporary file in
+``DIR``, fsync, :func:`os.replace`) before their record is appended, and
+each record is flushed and fsynced as one line: a killed batch loses at
+most the solves in progress. Rerunning the same batch resumes it: a
 solve whose record matches (same scenario content, mode, formulation and
 solver options) is skipped, if ``ok`` when its result file still parses,
 and if failed unless failures are retried. A record is never duplicated,
@@ -26,47 +30,49 @@ and a torn last line (a kill during the write) is dropped.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import logging
 import math
 import os
 import sys
-import tempfile
 import time
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import IO, Any, Literal, get_args
+from typing import Any, Literal, get_args
 
 from robots.exceptions import RobotsError
+from robust_region.exceptions import InvalidInputError as RegionInputError
 from robust_region.exceptions import RobustRegionError
+from robust_region.files import read_json
+from robust_region.scale import TaskLost, stream
+from robust_region.store import (
+    INDEX_NAME,
+    LOCK_NAME,
+    ResultStore,
+    read_records,
+)
 
 from .exceptions import InvalidInputError, PosegenError, PostureSolveError
 from .problem import Formulation
-from .result import POSTURE_FORMAT, save_json, scenario_document
+from .result import POSTURE_FORMAT, json_text, scenario_document
 from .scenario import load_scenario
 from .solve import solve_posture
 
-try:  # POSIX: guard the directory against a second batch.
-    import fcntl
-except ImportError:  # pragma: no cover - Windows
-    fcntl = None  # type: ignore[assignment]
+__all__ = [
+    "INDEX_NAME",
+    "LOCK_NAME",
+    "BatchRecord",
+    "Mode",
+    "read_index",
+    "solve_batch",
+]
 
 logger = logging.getLogger(__name__)
 
 #: Kind of posture of a solve.
 Mode = Literal["static", "robust"]
-
-#: File name of the index in the output directory.
-INDEX_NAME: str = "index.jsonl"
-
-#: Lock file held by a running batch in the output directory.
-LOCK_NAME: str = ".index.lock"
-
-#: Suffix of the temporary files of atomic writes (removed on resume).
-_TEMPORARY_SUFFIX = ".posegen-tmp"
 
 #: Errors of one scenario that become a record instead of stopping the
 #: batch (anything else is a bug and propagates).
@@ -182,6 +188,9 @@ def solve_batch(
     resume: bool = True,
     retry_failed: bool = False,
     progress: bool = True,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client: Any = None,
     **solve_options: Any,
 ) -> list[BatchRecord]:
     """Solve scenario files into a directory of results and an index.
@@ -206,6 +215,13 @@ def solve_batch(
             all (replacing their records).
         retry_failed: Re-solve the solves whose record is a failure.
         progress: Show a progress bar (tqdm) on stderr.
+        workers: Solve on a new local Dask cluster of this many worker
+            processes (each loads a robot once); None with no
+            ``scheduler`` or ``client``: in this process, in order.
+        scheduler: Address of a running Dask scheduler to solve on.
+            Scenario files (and the robot description files they name)
+            must be readable at the same paths on the workers.
+        client: An existing :class:`dask.distributed.Client`.
         **solve_options: More :func:`~posegen.solve.solve_posture`
             arguments (e.g. ``max_iter=100``); JSON values, since they
             are recorded.
@@ -219,6 +235,7 @@ def solve_batch(
             not exist, ``out_dir`` is not a directory, a mode, the
             formulation or an option is invalid, or another batch is
             writing ``out_dir``.
+        ScaleError: Dask is missing or the cluster unreachable.
     """
     paths = [Path(p) for p in scenarios]
     if not paths:
@@ -239,13 +256,33 @@ def solve_batch(
     if out.exists() and not out.is_dir():
         raise InvalidInputError("out_dir", str(out), "is not a directory")
     jobs = _jobs(paths, modes)
-    out.mkdir(parents=True, exist_ok=True)
-    with _locked(out):
-        _remove_temporaries(out)
-        kept = _prepare_index(
-            out, jobs, formulation, options, resume, retry_failed
-        )
-        return _run(out, jobs, kept, formulation, options, progress)
+    store = ResultStore(out, key="output", tool="posegen batch")
+    try:
+        store.__enter__()
+    except RegionInputError as exn:  # ours, rooted in PosegenError
+        raise InvalidInputError(exn.field, exn.value, exn.reason) from exn
+    try:
+        if resume:
+            store.keep(
+                _stands(
+                    store,
+                    {job.output: job for job in jobs},
+                    formulation,
+                    options,
+                    retry_failed,
+                )
+            )
+        else:
+            outputs = {job.output for job in jobs}
+            store.keep(lambda record: record["output"] not in outputs)
+        if client is not None or (workers is None and scheduler is None):
+            return _run(store, jobs, formulation, options, progress, client)
+        from robust_region.scale import dask_client
+
+        with dask_client(workers, scheduler) as cluster:
+            return _run(store, jobs, formulation, options, progress, cluster)
+    finally:
+        store.__exit__(None, None, None)
 
 
 def read_index(path: str | os.PathLike[str]) -> list[BatchRecord]:
@@ -264,7 +301,13 @@ def read_index(path: str | os.PathLike[str]) -> list[BatchRecord]:
     path = Path(path)
     if path.is_dir():
         path = path / INDEX_NAME
-    return list(_read_index(path)[0].values())
+    records = []
+    for data in read_records(path, "output")[0].values():
+        try:
+            records.append(BatchRecord.from_dict(data))
+        except (TypeError, ValueError):
+            logger.info("%s: dropping a record of another kind", path)
+    return records
 
 
 def _json_options(options: Mapping[str, Any]) -> dict[str, Any]:
@@ -332,171 +375,136 @@ def _unique_names(stems: Sequence[str]) -> list[str]:
     return names
 
 
-@contextlib.contextmanager
-def _locked(out: Path) -> Iterator[None]:
-    """Hold the batch lock of a directory (POSIX ``flock``)."""
-    if fcntl is None:  # pragma: no cover - Windows
-        yield
-        return
-    with open(out / LOCK_NAME, "a") as handle:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError as exn:
-            raise InvalidInputError(
-                "out_dir", str(out), "another posegen batch is writing it"
-            ) from exn
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
-
-
-def _remove_temporaries(out: Path) -> None:
-    """Remove the temporary files of writes a killed batch left."""
-    for temporary in out.glob(f".*{_TEMPORARY_SUFFIX}"):
-        temporary.unlink(missing_ok=True)
-
-
-def _read_index(path: Path) -> tuple[dict[str, BatchRecord], bool]:
-    """Records of an index by output file, and whether it needs a repair.
-
-    A repair (rewrite) is needed when a line is not a record (torn or
-    corrupt), the file does not end with a newline, or an output file
-    has several records.
-    """
-    try:
-        # A torn line may end inside a UTF-8 sequence.
-        text = path.read_bytes().decode("utf-8", errors="replace")
-    except FileNotFoundError:
-        return {}, False
-    records: dict[str, BatchRecord] = {}
-    repair = bool(text) and not text.endswith("\n")
-    for number, line in enumerate(text.splitlines(), start=1):
-        try:
-            record = BatchRecord.from_dict(json.loads(line))
-        except ValueError:  # json.JSONDecodeError is a ValueError
-            logger.info("%s:%d: dropping a torn or bad line", path, number)
-            repair = True
-            continue
-        if record.output in records:
-            del records[record.output]  # keep the last, in file order
-            repair = True
-        records[record.output] = record
-    return records, repair
-
-
-def _result_parses(path: Path) -> bool:
-    """Whether a result file is a readable posture document."""
-    try:
-        document = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return False
-    return isinstance(document, dict) and (
-        document.get("format") == POSTURE_FORMAT
-    )
-
-
-def _prepare_index(
-    out: Path,
-    jobs: Sequence[_Job],
+def _stands(
+    store: ResultStore,
+    jobs: Mapping[str, _Job],
     formulation: str,
     options: Mapping[str, Any],
-    resume: bool,
     retry_failed: bool,
-) -> dict[str, BatchRecord]:
-    """Decide which solves to skip; drop the records of the others.
+) -> Callable[[dict[str, Any]], bool]:
+    """Whether an old record of the index still stands (resume)."""
 
-    Returns:
-        The kept records of this batch's solves, by output file. The
-        index is rewritten (atomically) without the records of the solves
-        to redo, torn lines and duplicates, so that appending their new
-        records never duplicates one; records of other files are kept.
-    """
-    path = out / INDEX_NAME
-    records, repair = _read_index(path)
-    kept: dict[str, BatchRecord] = {}
-    for job in jobs:
-        record = records.get(job.output)
-        if record is None:
-            continue
+    def stands(data: dict[str, Any]) -> bool:
+        try:
+            record = BatchRecord.from_dict(data)
+        except (TypeError, ValueError):
+            return False
+        job = jobs.get(record.output)
+        if job is None:
+            return True  # another batch's solve: not ours to drop
         same = (
             record.scenario_sha256 == job.sha256
             and record.mode == job.mode
             and record.formulation == formulation
             and dict(record.solve_options) == dict(options)
         )
-        if (
-            resume
-            and same
-            and (
-                _result_parses(out / job.output)
-                if record.ok
-                else not retry_failed
-            )
-        ):
-            kept[job.output] = record
-        else:
-            del records[job.output]
-            repair = True
-    if repair:
-        text = "".join(
-            json.dumps(r.to_dict(), allow_nan=False) + "\n"
-            for r in records.values()
-        )
-        _replace_atomic(path, lambda temporary: temporary.write_text(text))
-    return kept
+        if not same:
+            return False
+        if record.ok:
+            return _result_parses(store.directory / job.output)
+        return not retry_failed
+
+    return stands
+
+
+def _result_parses(path: Path) -> bool:
+    """Whether a result file is a readable posture document."""
+    try:
+        document = read_json(path)
+    except RobustRegionError:
+        return False
+    return isinstance(document, dict) and (
+        document.get("format") == POSTURE_FORMAT
+    )
 
 
 def _run(
-    out: Path,
+    store: ResultStore,
     jobs: Sequence[_Job],
-    kept: Mapping[str, BatchRecord],
     formulation: Formulation,
     options: Mapping[str, Any],
     progress: bool,
+    client: Any,
 ) -> list[BatchRecord]:
-    """Solve the jobs not kept, appending each record as it is done."""
+    """Solve the jobs without a standing record, recording each."""
     from tqdm import tqdm
 
-    results: list[BatchRecord] = []
+    kept = {
+        job.output: BatchRecord.from_dict(store.records[job.output])
+        for job in jobs
+        if job.output in store.records
+    }
+    finished: dict[str, BatchRecord] = dict(kept)
     counts = {"ok": 0, "failed": 0}
     for record in kept.values():
         counts["ok" if record.ok else "failed"] += 1
-    with (
-        open(out / INDEX_NAME, "a") as index,
-        tqdm(
-            total=len(jobs),
-            initial=len(kept),
-            desc="posegen batch",
-            unit="solve",
-            file=sys.stderr,
-            disable=not progress,
-            dynamic_ncols=True,
-        ) as bar,
-    ):
-        for job in jobs:
-            if job.output in kept:
-                results.append(kept[job.output])
-                continue
-            bar.set_postfix(counts, current=f"{job.name} ({job.mode})")
-            record = _solve_job(out, job, formulation, options)
-            _append(index, record)
+    tasks = (
+        (job, (job, formulation, dict(options)))
+        for job in jobs
+        if job.output not in kept
+    )
+    with tqdm(
+        total=len(jobs),
+        initial=len(kept),
+        desc="posegen batch",
+        unit="solve",
+        file=sys.stderr,
+        disable=not progress,
+        dynamic_ncols=True,
+    ) as bar:
+        for job, result in stream(_solve_task, tasks, client=client):
+            if isinstance(result, TaskLost):
+                record, text = (
+                    _failure(job, formulation, options, result, 0.0),
+                    None,
+                )
+            else:
+                record, text = result
+            if text is None:
+                # A stale result of an earlier content of the scenario
+                # would contradict the record.
+                store.remove_result(job.output)
+            else:
+                store.write_result_text(job.output, text)
+            store.append(record.to_dict())
+            finished[job.output] = record
             counts["ok" if record.ok else "failed"] += 1
-            results.append(record)
-            bar.set_postfix(counts)
+            bar.set_postfix(counts, last=f"{job.name} ({job.mode})")
             bar.update()
-    return results
+    return [finished[job.output] for job in jobs]
 
 
-def _solve_job(
-    out: Path,
+def _failure(
     job: _Job,
     formulation: Formulation,
     options: Mapping[str, Any],
+    error: BaseException | TaskLost,
+    wall_time_s: float,
 ) -> BatchRecord:
-    """Solve one job and write its result file; failures are records."""
-    start = time.perf_counter()
-    common: dict[str, Any] = {
+    """The record of a failed solve."""
+    solve = error if isinstance(error, PostureSolveError) else None
+    if isinstance(error, TaskLost):
+        status, message = error.error, error.message
+    else:
+        status, message = type(error).__name__, str(error)
+    logger.info("%s (%s): %s: %s", job.name, job.mode, status, message)
+    return BatchRecord(
+        **_common(job, formulation, options),
+        status=status,
+        message=message,
+        ipopt_status=None if solve is None else solve.status,
+        iterations=None if solve is None else solve.iterations,
+        accepted_by=None,
+        solve_time_s=None,
+        wall_time_s=wall_time_s,
+        margin=None,
+    )
+
+
+def _common(
+    job: _Job, formulation: Formulation, options: Mapping[str, Any]
+) -> dict[str, Any]:
+    return {
         "name": job.name,
         "scenario": str(job.path),
         "scenario_sha256": job.sha256,
@@ -505,6 +513,19 @@ def _solve_job(
         "solve_options": dict(options),
         "output": job.output,
     }
+
+
+def _solve_task(
+    job: _Job, formulation: Formulation, options: Mapping[str, Any]
+) -> tuple[BatchRecord, str | None]:
+    """Solve one job (in this process or on a worker).
+
+    Returns:
+        Its record and the text of its posture document (None on
+        failure). The robot of the scenario is loaded once per process
+        (:func:`robots.load_robot` caches it).
+    """
+    start = time.perf_counter()
     try:
         scenario = load_scenario(job.path)
         problem = scenario.build(
@@ -517,29 +538,15 @@ def _solve_job(
             # document (the index is strict JSON).
             margin = None
     except _SCENARIO_ERRORS as exn:
-        # A stale result of an earlier content of the scenario would
-        # contradict the record.
-        (out / job.output).unlink(missing_ok=True)
-        solve = exn if isinstance(exn, PostureSolveError) else None
-        logger.info(
-            "%s (%s): %s: %s", job.name, job.mode, type(exn).__name__, exn
+        return (
+            _failure(
+                job, formulation, options, exn, time.perf_counter() - start
+            ),
+            None,
         )
-        return BatchRecord(
-            **common,
-            status=type(exn).__name__,
-            message=str(exn),
-            ipopt_status=None if solve is None else solve.status,
-            iterations=None if solve is None else solve.iterations,
-            accepted_by=None,
-            solve_time_s=None,
-            wall_time_s=time.perf_counter() - start,
-            margin=None,
-        )
-    _replace_atomic(
-        out / job.output, lambda temporary: save_json(document, temporary)
-    )
-    return BatchRecord(
-        **common,
+    text = json_text(document)
+    record = BatchRecord(
+        **_common(job, formulation, options),
         status="ok",
         message=None,
         ipopt_status=solution.status,
@@ -549,51 +556,4 @@ def _solve_job(
         wall_time_s=time.perf_counter() - start,
         margin=margin,
     )
-
-
-def _append(index: IO[str], record: BatchRecord) -> None:
-    """Append one record line to the index, durably."""
-    data = record.to_dict()
-    index.write(json.dumps(data, allow_nan=False) + "\n")
-    index.flush()
-    os.fsync(index.fileno())
-
-
-def _replace_atomic(path: Path, write: Callable[[Path], object]) -> None:
-    """Replace a file atomically and durably.
-
-    ``write`` fills a temporary file of the same directory, which is
-    fsynced and renamed over ``path`` (:func:`os.replace`), and the
-    directory is fsynced: a kill leaves the old file or the new one,
-    never a torn one.
-
-    Args:
-        path: File to replace.
-        write: Writes the content into the temporary file it is given.
-    """
-    handle, name = tempfile.mkstemp(
-        dir=path.parent, prefix=f".{path.name}.", suffix=_TEMPORARY_SUFFIX
-    )
-    os.close(handle)
-    temporary = Path(name)
-    try:
-        write(temporary)
-        with open(temporary, "rb+") as stream:
-            os.fsync(stream.fileno())
-        os.chmod(temporary, 0o644)  # mkstemp makes it 0600
-        os.replace(temporary, path)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
-    _fsync_directory(path.parent)
-
-
-def _fsync_directory(path: Path) -> None:
-    """Make a rename in a directory durable (no-op off POSIX)."""
-    if os.name != "posix":  # pragma: no cover
-        return
-    handle = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(handle)
-    finally:
-        os.close(handle)
+    return record, text

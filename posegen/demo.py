@@ -1,9 +1,9 @@
 """The demo: static versus robust postures of talos in three scenarios.
 
-For each scenario of :data:`SCENARIOS` (``examples/<name>.json``) the demo
-solves the static posture S and the robust posture R, measures both
-against the static polygon and the robust polyhedron P of the real
-contacts, and writes to the output directory:
+For each scenario of :data:`SCENARIOS` (shipped in
+:mod:`posegen.scenarios`) the demo solves the static posture S and the
+robust posture R, measures both against the static polygon and the robust
+polyhedron P of the real contacts, and writes to the output directory:
 
 * ``report.md``: the comparison table (also printed) and links to the
   files below;
@@ -35,13 +35,16 @@ from typing import Any
 
 from tqdm import tqdm
 
+from robust_region.files import make_directory, write_text
+
 from .exceptions import DemoError
+from .scenarios import scenario_path
 
 __all__ = ["SCENARIOS", "DemoCase", "compare_case", "run_demo"]
 
 logger = logging.getLogger(__name__)
 
-#: Scenario files of the demo, in ``examples/``.
+#: Scenarios of the demo (shipped, :mod:`posegen.scenarios`).
 SCENARIOS: tuple[str, ...] = (
     "talos_feet",
     "talos_feet_hand",
@@ -82,11 +85,6 @@ class DemoCase:
     robust_polyhedron: Any
     stance: Any
     comparison: Any
-
-
-def _examples_directory() -> Path:
-    """``examples/`` of the source tree."""
-    return Path(__file__).resolve().parents[1] / "examples"
 
 
 def compare_case(path: Path) -> DemoCase:
@@ -273,52 +271,65 @@ def run_demo(
     *,
     scenarios: Sequence[str | Path] | None = None,
     live_timeout: float = LIVE_TIMEOUT,
+    progress: bool = True,
 ) -> Path:
     """Run the demo and write its report.
 
     Args:
         out_dir: Output directory (created).
         live: Open a live viewer instead of writing HTML scenes.
-        scenarios: Scenario names (in ``examples/``) or JSON paths;
+        scenarios: Shipped scenario names (:mod:`posegen.scenarios`) or
+            JSON paths;
             defaults to :data:`SCENARIOS`.
         live_timeout: Seconds the live viewer waits for Enter.
+        progress: Show a progress bar (tqdm) on stderr.
 
     Returns:
         The path of ``report.md``.
 
     Raises:
         DemoError: A scenario file is missing or cannot be solved.
+        robust_region.exceptions.InvalidInputError: An output file cannot
+            be written (every file is replaced atomically).
     """
     start = time.perf_counter()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    start_wall = time.time() - 1.0  # file times may be rounded
+    out = make_directory(out_dir)
     paths = []
     for entry in scenarios if scenarios is not None else SCENARIOS:
         path = Path(entry)
         if path.suffix != ".json":
-            path = _examples_directory() / f"{entry}.json"
+            try:
+                path = scenario_path(str(entry))
+            except KeyError as exn:
+                raise DemoError(f"load {entry}", str(exn.args[0])) from exn
         if not path.is_file():
             raise DemoError(f"load {entry}", f"no scenario file {path}")
         paths.append(path)
     cases: list[DemoCase] = []
     viewers: dict[str, Path] = {}
     steps = len(paths) * (2 if live else 3)
-    with tqdm(total=steps, desc="demo", unit="step") as progress:
+    with tqdm(
+        total=steps,
+        desc="demo",
+        unit="step",
+        disable=not progress,
+        file=sys.stderr,
+    ) as bar:
         for path in paths:
-            progress.set_postfix_str(f"{path.stem}: solving S and R")
+            bar.set_postfix_str(f"{path.stem}: solving S and R")
             case = compare_case(path)
             cases.append(case)
-            progress.update()
-            directory = out / case.name
-            directory.mkdir(parents=True, exist_ok=True)
+            bar.update()
+            directory = make_directory(out / case.name)
             _save_postures(case, directory)
-            progress.set_postfix_str(f"{case.name}: region plots")
+            bar.set_postfix_str(f"{case.name}: region plots")
             _plots(case, directory)
-            progress.update()
+            bar.update()
             if not live:
                 from .visualization import export_html
 
-                progress.set_postfix_str(f"{case.name}: HTML viewer")
+                bar.set_postfix_str(f"{case.name}: HTML viewer")
                 viewers[case.name] = export_html(
                     {"static": case.static, "robust": case.robust},
                     directory / "viewer.html",
@@ -326,13 +337,22 @@ def run_demo(
                     spacing=POSTURE_SPACING,
                     static_polygon=case.static_polygon,
                 )
-                progress.update()
+                bar.update()
     table = _table(cases)
     print(table, flush=True)
-    report = out / "report.md"
-    report.write_text(
-        _report(cases, table, out, viewers, time.perf_counter() - start)
+    report = write_text(
+        out / "report.md",
+        _report(cases, table, out, viewers, time.perf_counter() - start),
     )
+    written = sorted(
+        path
+        for path in out.rglob("*")
+        if path.is_file() and path.stat().st_mtime >= start_wall
+    )
+    print(f"Wrote {len(written)} files in {out}:", flush=True)
+    for path in written:
+        size = path.stat().st_size
+        print(f"  {path.relative_to(out)} ({size / 1e6:.2f} MB)", flush=True)
     print(f"Report: {report}", flush=True)
     if live:
         _live(cases, live_timeout)

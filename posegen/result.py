@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
+from robust_region.files import write_text
 from robust_region.io import region_to_dict
 
 from .environment import obstacle_to_dict
@@ -150,13 +151,27 @@ def _finite(value: Any) -> Any:
     return value
 
 
-def save_json(document: Any, path: str | Path) -> None:
-    """Write a JSON document (non-finite numbers as ``null``).
+def json_text(document: Any) -> str:
+    """Strict JSON text of a document (non-finite numbers as ``null``)."""
+    return json.dumps(_finite(document), indent=1, allow_nan=False) + "\n"
+
+
+def save_json(document: Any, path: str | Path) -> Path:
+    """Write a JSON document atomically (non-finite numbers as ``null``).
+
+    The text goes to a temporary file of the same directory, which then
+    replaces ``path`` (:func:`robust_region.files.write_text`): an
+    interrupted or failed write leaves an existing file as it was.
 
     Args:
         document: JSON-ready object.
-        path: Output file; parent directories are created.
+        path: Output file; its directory must exist.
+
+    Returns:
+        ``path`` as a :class:`~pathlib.Path`.
+
+    Raises:
+        robust_region.exceptions.InvalidInputError: The directory does not
+            exist, ``path`` is a directory, or the file cannot be written.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_finite(document), indent=1) + "\n")
+    return write_text(path, json_text(document))

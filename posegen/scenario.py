@@ -41,7 +41,6 @@ contact.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -62,6 +61,8 @@ from robots import (
 )
 from robust_region import accelerations as acc
 from robust_region.accelerations import AccelerationSet
+from robust_region.exceptions import FormatError
+from robust_region.files import read_json
 from robust_region.stance import ComBall
 
 from .environment import Environment, environment_from_list
@@ -74,6 +75,7 @@ from .problem import (
     PostureProblem,
     build_posture_problem,
 )
+from .scenarios import scenario_file
 
 _KEYS = {
     "name",
@@ -211,7 +213,8 @@ class Scenario:
 
         Raises:
             ScenarioError: If ``robust`` is requested without a ``robust``
-                key.
+                key, the robot has no posture ``reference_posture`` or a
+                surface is unknown to it.
         """
         G = self.accelerations()
         if robust and G is None:
@@ -219,6 +222,14 @@ class Scenario:
                 "robust", "missing: needed for a robust posture"
             )
         robot = self.load_robot()
+        if self.reference_posture not in robot.postures:
+            # The postures come from the robot's SRDF and description:
+            # known only once it is loaded.
+            raise ScenarioError(
+                "reference_posture",
+                f"unknown posture {self.reference_posture!r} of "
+                f"{robot.name}; valid: {', '.join(sorted(robot.postures))}",
+            )
         kwargs: dict[str, Any] = {
             "accelerations": G if robust else None,
             "formulation": formulation,
@@ -234,14 +245,22 @@ class Scenario:
         return build_posture_problem(robot, self.targets(robot), **kwargs)
 
 
-def _number(value: Any, key: str, *, positive: bool = False) -> float:
-    """A finite JSON number (bools rejected)."""
+def _number(
+    value: Any,
+    key: str,
+    *,
+    positive: bool = False,
+    nonnegative: bool = False,
+) -> float:
+    """A finite JSON number (bools rejected), optionally > 0 or >= 0."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ScenarioError(key, f"expected a number, got {value!r}")
     if not math.isfinite(value):
         raise ScenarioError(key, f"expected a finite number, got {value!r}")
     if positive and value <= 0:
         raise ScenarioError(key, f"expected a number > 0, got {value!r}")
+    if nonnegative and value < 0:
+        raise ScenarioError(key, f"expected a number >= 0, got {value!r}")
     return float(value)
 
 
@@ -464,6 +483,7 @@ def parse_scenario(
         collision_margin=_number(
             data.get("collision_margin", DEFAULT_COLLISION_MARGIN),
             "collision_margin",
+            nonnegative=True,
         ),
         com_ball=_parse_com_ball(data.get("com_ball")),
         environment=_parse_environment(data.get("environment")),
@@ -535,15 +555,14 @@ def load_scenario(path: str | Path) -> Scenario:
 
     Raises:
         ScenarioError: If the file cannot be read or decoded (key
-            ``"<file>"``), or is malformed.
+            ``"<file>"``, the reason naming the file: missing, a
+            directory, not UTF-8, invalid or too deeply nested JSON, NaN
+            literals, numbers beyond the double range; see
+            :func:`robust_region.files.read_json`), or is malformed.
     """
-    path = Path(path)
+    path = scenario_file(path)
     try:
-        data = json.loads(path.read_text())
-    except OSError as exn:
-        raise ScenarioError("<file>", f"cannot read {path}: {exn}") from exn
-    except json.JSONDecodeError as exn:
-        raise ScenarioError(
-            "<file>", f"invalid JSON in {path}: {exn}"
-        ) from exn
+        data = read_json(path)
+    except FormatError as exn:
+        raise ScenarioError("<file>", str(exn)) from exn
     return parse_scenario(data, name=path.stem, base_directory=path.parent)

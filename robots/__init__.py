@@ -20,6 +20,8 @@ Example:
     True
 """
 
+from robust_region import __version__
+
 from .catalog import (
     FaceSpec,
     FootSpec,
@@ -85,6 +87,7 @@ __all__ = [
     "UnknownRobotError",
     "UnknownSurfaceError",
     "UnsupportedGeometryError",
+    "__version__",
     "capsule_pairs",
     "check_collisions",
     "custom_surface",

@@ -15,6 +15,10 @@ Typical use::
     P.contains(points)  # inner approximation: certified robust CoMs
 """
 
+#: Version of the robust-posegen distribution (robust_region, posegen,
+#: robots).
+__version__ = "0.2.0"
+
 from .accelerations import (
     AccelerationSet,
     ball,
@@ -26,11 +30,13 @@ from .accelerations import (
 from .contacts import Contact
 from .exceptions import (
     EmptyRegionError,
+    ForceLimitTooLooseError,
     FormatError,
     GeometryError,
     InfeasibleError,
     InvalidInputError,
     NoEquilibriumError,
+    ProblemTooLargeError,
     RobustRegionError,
     SolverError,
     UnboundedRegionError,
@@ -67,6 +73,7 @@ __all__ = [
     "ComBall",
     "Contact",
     "EmptyRegionError",
+    "ForceLimitTooLooseError",
     "FormatError",
     "GeometryError",
     "InfeasibleError",
@@ -74,12 +81,14 @@ __all__ = [
     "NoEquilibriumError",
     "Polygon",
     "Polyhedron",
+    "ProblemTooLargeError",
     "Region",
     "RobustRegionError",
     "SamplingResult",
     "SolverError",
     "Stance",
     "UnboundedRegionError",
+    "__version__",
     "ball",
     "bounds_polyhedron",
     "classify_points",

@@ -1,16 +1,25 @@
 """Example stances: the paper's case and a few classic multi-contact ones.
 
+The example files shipped in the package (:data:`DATA_FILES`) are found
+by :func:`data_path`; the command line accepts their bare names wherever
+it takes a stance file (e.g. ``robust-region static paper_stance``).
+
 All stances use SI units (m, kg, m/s^2, N) and a gravity of
 ``(0, 0, -9.81)`` unless given.
 """
 
 from __future__ import annotations
 
+import os
+from importlib import resources
+from pathlib import Path
+
 import numpy as np
 import numpy.typing as npt
 
 from .accelerations import STANDARD_GRAVITY
 from .contacts import Contact
+from .exceptions import InvalidInputError
 from .stance import ComBall, Stance
 
 #: Gravity of the paper's experiments [m/s^2].
@@ -172,3 +181,87 @@ def quadruped_stance(
     ]
     g = np.asarray(gravity, dtype=float)
     return Stance(mass, g, contacts, ComBall((0.0, 0.0, 0.4), 0.5))
+
+
+def random_stance(
+    rng: np.random.Generator,
+    *,
+    contacts: tuple[int, int] = (3, 6),
+    mass: float = 50.0,
+    gravity: npt.ArrayLike = PAPER_GRAVITY,
+) -> Stance:
+    """A random multi-contact stance, for batches and benchmarks.
+
+    Contacts lie in a box of 0.8 m x 0.8 m x 0.3 m with normals tilted
+    up to about 22 degrees from vertical and one friction coefficient in
+    [0.4, 1.0]; the CoM ball (radius 1 m around (0, 0, 0.5) m) and a
+    force limit of the weight per component keep the region bounded. Many
+    such stances have a robust region for a lozenge of 0.5 m/s^2; some
+    have none (a legitimate outcome).
+
+    Args:
+        rng: Random generator (the stance is a function of its state).
+        contacts: Inclusive range of the number of contacts.
+        mass: Robot mass [kg].
+        gravity: Gravity [m/s^2].
+    """
+    n = int(rng.integers(contacts[0], contacts[1] + 1))
+    positions = np.column_stack(
+        [
+            rng.uniform(-0.4, 0.4, size=(n, 2)),
+            rng.uniform(0.0, 0.3, size=n),
+        ]
+    )
+    normals = np.column_stack(
+        [rng.uniform(-0.4, 0.4, size=(n, 2)), np.ones(n)]
+    )
+    friction = float(rng.uniform(0.4, 1.0))
+    g = np.asarray(gravity, dtype=float)
+    return Stance.from_arrays(
+        mass,
+        g,
+        positions,
+        normals,
+        friction,
+        com_ball=((0.0, 0.0, 0.5), 1.0),
+        force_limit=mass * float(np.linalg.norm(g)),
+    )
+
+
+#: Example files shipped in the package (``robust_region/data/``).
+DATA_FILES: tuple[str, ...] = ("paper_stance.json", "stances.jsonl")
+
+
+def data_path(name: str) -> Path:
+    """Path of an example file shipped with the package.
+
+    Args:
+        name: ``"paper_stance"`` (the paper's stance, a stance file) or
+            ``"stances"`` (24 stances for ``robust-region batch``, the
+            last without equilibrium), with or without the extension.
+
+    Raises:
+        InvalidInputError: Unknown name (the message lists the names).
+    """
+    for file in DATA_FILES:
+        if name in (file, file.rsplit(".", 1)[0]):
+            return Path(str(resources.files("robust_region") / "data" / file))
+    raise InvalidInputError(
+        "example", name, f"unknown example file; shipped: {DATA_FILES}"
+    )
+
+
+def example_file(path: str | os.PathLike[str]) -> Path:
+    """A file path as given, or the shipped example of that name.
+
+    ``path`` is returned unchanged when it exists or names a folder;
+    a bare name of :data:`DATA_FILES` (e.g. ``paper_stance``) that is not
+    a file of the current folder is the shipped file.
+    """
+    given = Path(path)
+    if given.exists() or given.parent != Path("."):
+        return given
+    try:
+        return data_path(given.name)
+    except InvalidInputError:
+        return given

@@ -22,6 +22,7 @@ to every point.
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -29,6 +30,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import scipy.spatial
+from tqdm import tqdm
 
 from ._validation import as_matrix
 from .exceptions import EmptyRegionError, InfeasibleError, InvalidInputError
@@ -94,6 +96,7 @@ def _incremental(
     rng: np.random.Generator,
     outside_tol: float,
     solver_options: dict[str, Any],
+    progress: bool = False,
 ) -> tuple[np.ndarray, int, list[tuple[int, int, int, int]], list[int]]:
     """Section VII-B with batched refinements.
 
@@ -103,6 +106,7 @@ def _incremental(
     supporting planes (redundant planes do not change membership). Each
     round solves up to ``batch`` SOCPs, one per distinct inner facet
     violated by a random pending point, then rebuilds the inner hull once.
+    With ``progress``, a tqdm bar on stderr counts the decided points.
     """
     problem = build_support_problem(stance, gs)
     oracle = SupportOracle(problem, **fast_solver_options(solver_options))
@@ -134,6 +138,8 @@ def _incremental(
     refinements = 0
     outer_A = np.vstack(planes)
     outer_b = np.concatenate(offsets)
+    bar = _decided_bar(len(points), progress, "incremental test")
+    bar.update(counts[1])
     while True:
         hull = _inner_hull(np.array(support))
         inner_A, inner_b = hull[:, :3], -hull[:, 3]
@@ -145,6 +151,8 @@ def _incremental(
         counts[0] += int(inside.sum())
         counts[1] += int(outside.sum())
         pending = pending[~(inside | outside)]
+        bar.update(int((inside | outside).sum()))
+        bar.set_postfix(SOCPs=oracle.calls, refresh=False)
         stages.append((oracle.calls, counts[0], counts[1], len(pending)))
         if len(pending) == 0 or refinements >= max_iter:
             break
@@ -164,7 +172,29 @@ def _incremental(
         outer_b = np.concatenate(
             [outer_b, np.einsum("ij,ij->i", new_dirs, np.array(new_points))]
         )
+    bar.close()
     return mask, oracle.calls, stages, [counts[0], counts[1], len(pending)]
+
+
+def _decided_bar(total: int, progress: bool, desc: str) -> Any:
+    """A tqdm bar on stderr counting decided points.
+
+    Args:
+        total: Number of points.
+        progress: Show the bar (else a disabled bar, which costs nothing).
+        desc: Label of the bar.
+
+    Returns:
+        The ``tqdm`` bar (to close).
+    """
+    return tqdm(
+        total=total,
+        desc=desc,
+        unit="pt",
+        disable=not progress,
+        file=sys.stderr,
+        leave=False,
+    )
 
 
 def _inner_hull(points: np.ndarray) -> np.ndarray:
@@ -186,7 +216,12 @@ def _prisms(
     max_iter: int,
     outside_tol: float,
     solver_options: dict[str, Any],
+    progress: bool = False,
 ) -> tuple[np.ndarray, int, list[tuple[int, int, int, int]], list[int]]:
+    """Section VII-C (Algorithm 2) on the K base polygons.
+
+    With ``progress``, a tqdm bar on stderr counts the decided points.
+    """
     axes = G.prism_axes()
     oracles, engines = [], []
     for g, axis in zip(G.accelerations, axes):
@@ -205,6 +240,8 @@ def _prisms(
     stages = []
     projected = [points[:, :2] - np.outer(points[:, 2], a[:2]) for a in axes]
     rounds = 0
+    bar = _decided_bar(len(points), progress, "prisms test")
+    bar.update(counts[1])
     while True:
         polygons = [(e.inner(), e.outer()) for e in engines]
         inside_all = np.ones(len(pending), dtype=bool)
@@ -224,6 +261,8 @@ def _prisms(
         keep = ~(robust | outside_any)
         pending = pending[keep]
         calls = sum(o.calls for o in oracles)
+        bar.update(int((~keep).sum()))
+        bar.set_postfix(SOCPs=calls, refresh=False)
         stages.append((calls, counts[0], counts[1], len(pending)))
         if len(pending) == 0 or rounds >= max_iter:
             break
@@ -242,6 +281,7 @@ def _prisms(
             ]
             engine.step(inner.A[edge])
         rounds += 1
+    bar.close()
     calls = sum(o.calls for o in oracles)
     return mask, calls, stages, [counts[0], counts[1], len(pending)]
 
@@ -256,6 +296,7 @@ def classify_points(
     batch: int = 16,
     rng: np.random.Generator | int | None = 0,
     outside_tol: float = OUTSIDE_TOL,
+    progress: bool = False,
     **solver_options: Any,
 ) -> ClassificationResult:
     """Classify CoM points as robust or not for the polytope G.
@@ -272,10 +313,15 @@ def classify_points(
         rng: Seed or generator of the random facet choices.
         outside_tol: A point is outside the outer approximation when it
             violates an inequality by more than this [m].
+        progress: Show a tqdm progress bar on stderr (points decided,
+            SOCPs solved).
         **solver_options: Clarabel settings.
 
     Returns:
         The mask and statistics.
+
+    Raises:
+        InvalidInputError: An unknown ``method`` or malformed points.
     """
     start = time.perf_counter()
     G = as_acceleration_set(accelerations)
@@ -284,7 +330,9 @@ def classify_points(
     if method == "naive":
         from .sampling import naive_classify
 
-        mask = naive_classify(stance, pts, G, **solver_options)
+        mask = naive_classify(
+            stance, pts, G, progress=progress, **solver_options
+        )
         n_ball = int((~stance.in_com_ball(pts)).sum())
         return ClassificationResult(
             mask=mask,
@@ -305,6 +353,7 @@ def classify_points(
             rng=generator,
             outside_tol=outside_tol,
             solver_options=solver_options,
+            progress=progress,
         )
     elif method == "prisms":
         mask, calls, stages, counts = _prisms(
@@ -314,6 +363,7 @@ def classify_points(
             max_iter=max_iter,
             outside_tol=outside_tol,
             solver_options=solver_options,
+            progress=progress,
         )
     else:
         raise InvalidInputError(

@@ -28,7 +28,7 @@ from posegen.cli import main
 from posegen.exceptions import InvalidInputError, PostureSolveError
 
 ROOT = Path(__file__).resolve().parents[1]
-EXAMPLES = ROOT / "examples"
+EXAMPLES = ROOT / "posegen" / "scenarios"
 
 
 def _feet(path: Path, dx: float = 0.0, **changes) -> Path:
@@ -184,7 +184,7 @@ def test_torn_and_duplicate_lines_repaired(done, scenarios, monkeypatch):
     lines = (done / INDEX_NAME).read_text().splitlines(keepends=True)
     torn = lines[1] + lines[0] + lines[2] + lines[3] + lines[1][:40]
     (done / INDEX_NAME).write_text(torn)
-    temporary = done / ".a.json.k1ll3d.posegen-tmp"  # killed mid-write
+    temporary = done / ".a.json.k1ll3d.partial"  # killed mid-write
     temporary.write_text('{"format"')
     counter = _Counter(monkeypatch)
     records = solve_batch(scenarios, done, progress=False)
@@ -349,4 +349,42 @@ def test_killed_batch_resumes(tmp_path):
         assert line["status"] == "ok"
         document = json.loads((out / line["output"]).read_text())
         assert document["format"] == "posegen/posture-v1"
-    assert not list(out.glob(".*.posegen-tmp"))
+    assert not list(out.glob(".*.partial"))
+
+
+def test_dask_workers_equal_in_process(tmp_path):
+    """posegen batch on a 2-worker LocalCluster: same postures, each
+    worker loads the robot once."""
+    distributed = pytest.importorskip("distributed")
+    paths = [_feet(tmp_path / f"d{i}.json", dx=-0.02 * i) for i in range(4)]
+    paths.append(_feet(tmp_path / "far.json", dx=2.0))
+    local = solve_batch(paths, tmp_path / "local", progress=False)
+    with (
+        distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        remote = solve_batch(
+            paths, tmp_path / "remote", progress=False, client=client
+        )
+
+        def robots_loaded():
+            import robots.loader
+
+            return len(robots.loader._ROBOTS)
+
+        loaded = client.run(robots_loaded)
+    assert [r.name for r in remote] == [r.name for r in local]
+    assert [r.status for r in remote] == [r.status for r in local]
+    assert remote[-1].status != "ok"
+    for a, b in zip(local, remote, strict=True):
+        if a.ok:
+            left = json.loads((tmp_path / "local" / a.output).read_text())
+            right = json.loads((tmp_path / "remote" / b.output).read_text())
+            assert _untimed(left) == _untimed(right)
+    assert sorted(loaded.values()) in ([1, 1], [0, 1])
+    assert len(_lines(tmp_path / "remote")) == 5

@@ -58,6 +58,14 @@ EXPECTED = {
         "max_volume_error_clipped",
     ],
     "sec9_postures": ["ok"],
+    "bench_batch": [
+        "throughput_per_s.plain",
+        "throughput_per_s.dask_2",
+        "scaling_efficiency",
+        "batch_overhead_per_task_s",
+        "dask_2.worker_peak_memory_bytes",
+        "sizes.region_file_mean_bytes",
+    ],
 }
 
 FIGURES = (

@@ -144,7 +144,7 @@ def test_test_and_margin(tmp_path, stance_file, capsys):
         == 0
     )
     doc = json.loads(capsys.readouterr().out)
-    assert doc["margin"] > 0.55
+    assert doc["margin"] > 0.55 and doc["status"] == "ok"
 
 
 @pytest.mark.parametrize(
@@ -158,7 +158,10 @@ def test_test_and_margin(tmp_path, stance_file, capsys):
             "contacts[0].friction",
         ),
         ("not json", "invalid JSON"),
-        ('{"mass": 1e999, "gravity": [0, 0, -9.81], "contacts": []}', "mass"),
+        (
+            '{"mass": 1e999, "gravity": [0, 0, -9.81], "contacts": []}',
+            "1e999 is beyond the double range",
+        ),
     ],
 )
 def test_bad_files_exit_2_and_write_nothing(tmp_path, content, key):
@@ -181,4 +184,5 @@ def test_bad_files_exit_2_and_write_nothing(tmp_path, content, key):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and key in lines[0]
+    assert lines[0].startswith(f"robust-region: error: {bad}: ")
     assert not out.exists()

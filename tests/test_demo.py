@@ -15,7 +15,7 @@ from posegen.exceptions import DemoError
 def feet_case():
     """The ``talos_feet`` case, solved once for the whole module."""
     pytest.importorskip("posegen.compare")
-    path = Path(demo.__file__).resolve().parents[1] / "examples"
+    path = Path(demo.__file__).resolve().parent / "scenarios"
     return demo.compare_case(path / "talos_feet.json")
 
 
@@ -61,5 +61,5 @@ def test_run_demo_live_prints_url_and_stops(
 
 def test_missing_scenario_raises(tmp_path):
     """An unknown scenario name raises DemoError naming the file."""
-    with pytest.raises(DemoError, match="no scenario file .*nope.json"):
+    with pytest.raises(DemoError, match="no shipped scenario .nope."):
         demo.run_demo(tmp_path, scenarios=["nope"])

@@ -37,7 +37,7 @@ def test_cli_on_paper_stance(tmp_path):
             "-m",
             "robust_region.cli",
             "static",
-            str(ROOT / "examples/paper_stance.json"),
+            "paper_stance",
             "--out",
             str(out),
         ],

@@ -8,7 +8,7 @@ from pathlib import Path
 from posegen.cli import main
 from posegen.scenario import load_scenario
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[1] / "posegen" / "scenarios"
 
 
 def _scenario(tmp_path):
@@ -59,11 +59,46 @@ def test_compare_writes_table(tmp_path):
     assert (out / "static.json").exists() and (out / "robust.json").exists()
 
 
-def test_bad_scenario_exits_2(tmp_path):
+def test_bad_scenario_exits_2(tmp_path, capsys):
     path = tmp_path / "bad.json"
     path.write_text("{}")
     assert main(["solve", str(path), "--out", str(tmp_path / "x.json")]) == 2
+    assert _error_line(capsys) == (
+        f"posegen: error: {path}: scenario key 'robot': missing"
+    )
     assert not (tmp_path / "x.json").exists()
+
+
+def test_unreachable_contact_is_one_error_line(tmp_path, capsys):
+    """A hand target 10 m away: exit 1, one line naming the contact, and
+    an existing output left as it was."""
+    path = tmp_path / "far.json"
+    path.write_text(
+        json.dumps(
+            {
+                "robot": "talos",
+                "ground": False,
+                "contacts": [
+                    {
+                        "surface": "left_foot",
+                        "position": [0, 0, 0],
+                        "friction": 0.7,
+                    },
+                    {
+                        "surface": "right_hand",
+                        "position": [10.0, 0, 1.0],
+                        "friction": 0.5,
+                    },
+                ],
+            }
+        )
+    )
+    out = tmp_path / "R.json"
+    out.write_text("old\n")
+    assert main(["solve", str(path), "--out", str(out)]) == 1
+    line = _error_line(capsys)
+    assert "PostureSolveError" in line and "right_hand position" in line
+    assert out.read_text() == "old\n"
 
 
 #: Both hands squeezing a box from its sides: opposite normals.
@@ -98,7 +133,15 @@ GRASP = {
 }
 
 
-def test_bilateral_grasp_needs_safeguards(tmp_path, caplog):
+def _error_line(capsys) -> str:
+    """The only line on stderr, in the ``posegen: error:`` format."""
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 1, lines
+    assert lines[0].startswith("posegen: error: ")
+    return lines[0]
+
+
+def test_bilateral_grasp_needs_safeguards(tmp_path, capsys):
     """Without a CoM ball or force limit the region is unbounded.
 
     The CLI says so on one line (exit 1) and names the safeguards, which
@@ -108,9 +151,9 @@ def test_bilateral_grasp_needs_safeguards(tmp_path, caplog):
     path.write_text(json.dumps(GRASP))
     out = tmp_path / "x.json"
     assert main(["solve", str(path), "--static", "--out", str(out)]) == 1
-    message = caplog.records[-1].getMessage()
+    message = _error_line(capsys)
     assert "UnboundedRegionError" in message and "com_ball" in message
-    assert "\n" not in message and not out.exists()
+    assert not out.exists()
     guarded = dict(
         GRASP,
         com_ball={"center": [0.1, 0.0, 0.8], "radius": 0.8},

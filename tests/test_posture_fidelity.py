@@ -215,7 +215,7 @@ def test_bad_environment_names_the_obstacle():
 
 
 def test_bilateral_box_squeeze_with_safeguards():
-    """Two palms squeezing a box (examples/talos_squeeze_box.json).
+    """Two palms squeezing a box (shipped: talos_squeeze_box).
 
     Bilateral: the palms push on opposite faces, so the region needs the
     CoM-ball and force-limit safeguards of section II-B.
@@ -224,7 +224,7 @@ def test_bilateral_box_squeeze_with_safeguards():
 
     from posegen import load_scenario
 
-    path = Path(__file__).resolve().parents[1] / "examples"
+    path = Path(__file__).resolve().parents[1] / "posegen" / "scenarios"
     scenario = load_scenario(path / "talos_squeeze_box.json")
     assert scenario.com_ball is not None and scenario.force_limit == 300
     solution = solve_posture(scenario.build(robust=True))

@@ -39,3 +39,46 @@ def test_composition_tour_runs(capsys):
     assert second.setup_time_s == 0.0
     assert namespace["moved"]._functions is namespace["stiff"]._functions
     assert set(namespace["first"].cost_terms) == {"posture", "user cost"}
+
+
+def test_batch_commands_run_and_resume(tmp_path):
+    """The README's two ``robust-region batch`` lines: the second one
+    resumes (computes nothing) and the batch has one error record."""
+    import json
+    import shlex
+    import subprocess
+    import sys
+
+    text = README.read_text()
+    block = re.search(
+        r"### Thousands of stances.*?```sh\n(.*?)```", text, re.S
+    )
+    lines = [line for line in block.group(1).splitlines() if line.strip()]
+    assert len(lines) == 2 and lines[0] == lines[1]
+    root = README.parent
+    outputs = []
+    for line in lines:
+        argv = shlex.split(line)
+        assert argv[0] == "robust-region"
+        argv[argv.index("--out") + 1] = str(tmp_path / "regions")
+        done = subprocess.run(
+            [sys.executable, "-m", "robust_region", *argv[1:]],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert done.returncode == 0, done.stderr
+        outputs.append(done.stdout)
+    assert "0 resumed" in outputs[0] and "0 computed" in outputs[1]
+    index = tmp_path / "regions" / "index.jsonl"
+    records = [json.loads(line) for line in index.read_text().splitlines()]
+    stances = (
+        (root / "robust_region" / "data" / "stances.jsonl")
+        .read_text()
+        .splitlines()
+    )
+    assert len(records) == len(stances)
+    errors = [r for r in records if r["status"] != "ok"]
+    assert [r["status"] for r in errors] == ["NoEquilibriumError"]
+    assert errors[0]["name"] == json.loads(stances[-1])["name"]

@@ -10,7 +10,7 @@ import pytest
 from posegen.exceptions import ScenarioError
 from posegen.scenario import load_scenario, parse_scenario
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[1] / "posegen" / "scenarios"
 VALID = {
     "robot": "talos",
     "contacts": [

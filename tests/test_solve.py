@@ -18,7 +18,7 @@ from robust_region.contacts import Contact
 from robust_region.feasibility import is_in_equilibrium
 from robust_region.stance import Stance
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[1] / "posegen" / "scenarios"
 NAMES = ("talos_feet", "talos_feet_hand", "talos_foot_hand")
 
 

@@ -3,7 +3,7 @@
 Staggered feet, a wide yawed stance, a 15 degree slope, a 20 cm step, a
 palm on a table at 0.75 m, two palms on a table, a hand on a side wall,
 pulling a handle and a foot on a wall (``tests/data``; the box squeeze
-is ``examples/talos_squeeze_box.json``). Each is solved static and robust
+is the shipped ``talos_squeeze_box``). Each is solved static and robust
 (lozenge 1.0) with self-collisions and the default environment, then
 checked by :func:`posegen.verify.verify_posture` (Pinocchio, coal on the
 meshes, a separate equilibrium SOCP), not by the NLP's own values.
