@@ -28,7 +28,13 @@ from pathlib import Path
 
 from robots.exceptions import RobotsError
 from robust_region import __version__
-from robust_region.cli import error_line, progress_wanted, setup_logging
+from robust_region.cli import (
+    QUIET_HELP,
+    add_quiet_option,
+    error_line,
+    progress_of,
+    setup_logging,
+)
 from robust_region.exceptions import (
     FormatError,
     InvalidInputError,
@@ -56,9 +62,6 @@ COMPARE_FILES = (
 )
 
 
-QUIET_HELP = "no progress bars on stderr"
-
-
 def _prepare_outputs(
     outputs: Sequence[Path], inputs: Sequence[Path | None]
 ) -> None:
@@ -76,22 +79,6 @@ def _prepare_outputs(
         check_output(out)
 
 
-def _add_quiet(parser: argparse.ArgumentParser) -> None:
-    """``-q/--quiet`` on a sub-command (also accepted before it)."""
-    parser.add_argument(
-        "-q",
-        "--quiet",
-        action="store_true",
-        default=argparse.SUPPRESS,
-        help=QUIET_HELP,
-    )
-
-
-def _progress(args: argparse.Namespace) -> bool:
-    """Whether this run draws progress bars (stderr a terminal, not -q)."""
-    return progress_wanted(bool(getattr(args, "quiet", False)))
-
-
 def _cmd_solve(args: argparse.Namespace) -> int:
     """Solve one posture and write its posture-v1 document."""
     from .result import save_json, scenario_document
@@ -102,7 +89,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     scenario = load_scenario(args.scenario)
     robust = bool(args.robust)
-    if _progress(args):
+    if progress_of(args):
         # Loading the robot and building the NLP take seconds: say so.
         print(
             f"posegen: {scenario.name}: loading {scenario.robot} and "
@@ -235,7 +222,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         return 2
     out = make_directory(args.out)
     check_output(out / "report.md")
-    run_demo(out, live=args.live, progress=_progress(args))
+    run_demo(out, live=args.live, progress=progress_of(args))
     return 0
 
 
@@ -290,7 +277,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="posture-v1 JSON file to write (replaced atomically; its "
         "folder must exist and it must not be the scenario)",
     )
-    _add_quiet(solve)
+    add_quiet_option(solve)
     solve.set_defaults(func=_cmd_solve)
 
     batch = commands.add_parser(
@@ -376,7 +363,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="directory (created) for static.json, robust.json, "
         "comparison.json and comparison.md, each replaced atomically",
     )
-    _add_quiet(compare)
+    add_quiet_option(compare)
     compare.set_defaults(func=_cmd_compare)
 
     demo = commands.add_parser("demo", help="run the demo")
@@ -394,7 +381,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="live viewer (on 127.0.0.1) instead of HTML files; Enter or "
         "Ctrl-C stops it",
     )
-    _add_quiet(demo)
+    add_quiet_option(demo)
     demo.set_defaults(func=_cmd_demo)
     return parser
 

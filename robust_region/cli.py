@@ -137,7 +137,7 @@ def progress_wanted(quiet: bool) -> bool:
     return not quiet and isatty is not None and bool(isatty())
 
 
-def _add_quiet(parser: argparse.ArgumentParser) -> None:
+def add_quiet_option(parser: argparse.ArgumentParser) -> None:
     """``-q/--quiet`` on a sub-command (also accepted before it)."""
     parser.add_argument(
         "-q",
@@ -148,8 +148,8 @@ def _add_quiet(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _progress(args: argparse.Namespace) -> bool:
-    """Whether this run draws progress bars."""
+def progress_of(args: argparse.Namespace) -> bool:
+    """Whether this run draws progress bars (stderr a terminal, not -q)."""
     return progress_wanted(bool(getattr(args, "quiet", False)))
 
 
@@ -366,7 +366,7 @@ def _cmd_static(args: argparse.Namespace) -> int:
         tol=args.tol,
         max_iter=args.max_iter,
         time_limit=time_limit,
-        progress=_progress(args),
+        progress=progress_of(args),
     )
     _write_region(region, args.out)
     return 0
@@ -388,7 +388,7 @@ def _cmd_robust(args: argparse.Namespace) -> int:
             tol=args.tol,
             max_iter=args.max_iter,
             time_limit=time_limit,
-            progress=_progress(args),
+            progress=progress_of(args),
         )
     else:
         G = _accelerations(args, stance.gravity)
@@ -399,7 +399,7 @@ def _cmd_robust(args: argparse.Namespace) -> int:
             tol=args.tol,
             max_iter=args.max_iter,
             time_limit=time_limit,
-            progress=_progress(args),
+            progress=progress_of(args),
         )
     _write_region(region, args.out)
     return 0
@@ -422,7 +422,7 @@ def _cmd_robust2d(args: argparse.Namespace) -> int:
         tol=args.tol,
         max_iter=args.max_iter,
         time_limit=time_limit,
-        progress=_progress(args),
+        progress=progress_of(args),
     )
     _write_region(region, args.out)
     return 0
@@ -437,7 +437,7 @@ def _cmd_test(args: argparse.Namespace) -> int:
     G = _accelerations(args, stance.gravity)
     points = read_points(args.points)
     result = classify_points(
-        stance, G, points, method=args.method, progress=_progress(args)
+        stance, G, points, method=args.method, progress=progress_of(args)
     )
     write_npy(args.out, result.mask)
     print(f"{result.summary()} -> {args.out}")
@@ -598,7 +598,7 @@ def _add_batch_command(sub: Any) -> None:
         action="store_true",
         help="recompute the stances whose record is an error",
     )
-    _add_quiet(batch)
+    add_quiet_option(batch)
     batch.add_argument(
         "--out", type=Path, required=True, help="results directory"
     )
@@ -633,7 +633,7 @@ def build_parser() -> argparse.ArgumentParser:
     static.add_argument(
         "--out", type=Path, required=True, help=OUT_REGION_HELP
     )
-    _add_quiet(static)
+    add_quiet_option(static)
     static.set_defaults(func=_cmd_static)
 
     robust = sub.add_parser("robust", help="3D robust polyhedron")
@@ -659,7 +659,7 @@ def build_parser() -> argparse.ArgumentParser:
     robust.add_argument(
         "--out", type=Path, required=True, help=OUT_REGION_HELP
     )
-    _add_quiet(robust)
+    add_quiet_option(robust)
     robust.set_defaults(func=_cmd_robust)
 
     robust2d = sub.add_parser("robust2d", help="robust polygon at a height")
@@ -678,7 +678,7 @@ def build_parser() -> argparse.ArgumentParser:
     robust2d.add_argument(
         "--out", type=Path, required=True, help=OUT_REGION_HELP
     )
-    _add_quiet(robust2d)
+    add_quiet_option(robust2d)
     robust2d.set_defaults(func=_cmd_robust2d)
 
     test = sub.add_parser("test", help="classify CoM points")
@@ -706,7 +706,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="incremental",
         help="refine toward pending points (default) or one SOCP per point",
     )
-    _add_quiet(test)
+    add_quiet_option(test)
     test.set_defaults(func=_cmd_test)
 
     margin = sub.add_parser("margin", help="robustness margin of a CoM")
@@ -726,7 +726,7 @@ def build_parser() -> argparse.ArgumentParser:
         help='strict JSON: "margin" is null, with a "status", where it is '
         "not a number",
     )
-    _add_quiet(margin)
+    add_quiet_option(margin)
     margin.set_defaults(func=_cmd_margin)
     _add_batch_command(sub)
     return parser
@@ -744,7 +744,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     setup_logging(PROG, args.verbose)
     try:
-        if _progress(args):
+        if progress_of(args):
             with logging_redirect_tqdm():
                 return int(args.func(args))
         return int(args.func(args))

@@ -65,22 +65,7 @@ def replace_atomic(
     """
     target = Path(path)
     directory = target.parent
-    if target.is_dir():
-        raise OutputError(str(target), "is a directory")
-    if not directory.is_dir():
-        raise OutputError(
-            str(target), f"its folder {str(directory)!r} does not exist"
-        )
-    try:
-        handle, name = tempfile.mkstemp(
-            dir=directory, prefix=f".{target.name}.", suffix=TEMPORARY_SUFFIX
-        )
-    except OSError as exn:
-        raise OutputError(
-            str(target), f"cannot write there: {exn.strerror}"
-        ) from exn
-    os.close(handle)
-    temporary = Path(name)
+    temporary = _temporary_beside(target)
     try:
         write(temporary)
         if durable:
@@ -99,6 +84,32 @@ def replace_atomic(
     if durable:
         fsync_directory(directory)
     return target
+
+
+def _temporary_beside(target: Path) -> Path:
+    """A new empty temporary file in the folder of ``target``.
+
+    Raises:
+        OutputError: ``target`` is a directory, its folder does not exist
+            or cannot be written.
+    """
+    if target.is_dir():
+        raise OutputError(str(target), "is a directory")
+    directory = target.parent
+    if not directory.is_dir():
+        raise OutputError(
+            str(target), f"its folder {str(directory)!r} does not exist"
+        )
+    try:
+        handle, name = tempfile.mkstemp(
+            dir=directory, prefix=f".{target.name}.", suffix=TEMPORARY_SUFFIX
+        )
+    except OSError as exn:
+        raise OutputError(
+            str(target), f"cannot write there: {exn.strerror}"
+        ) from exn
+    os.close(handle)
+    return Path(name)
 
 
 def write_text(path: str | os.PathLike[str], text: str) -> Path:
@@ -288,23 +299,7 @@ def check_output(path: str | os.PathLike[str]) -> Path:
             :func:`replace_atomic`.
     """
     target = Path(path)
-    if target.is_dir():
-        raise OutputError(str(target), "is a directory")
-    directory = target.parent
-    if not directory.is_dir():
-        raise OutputError(
-            str(target), f"its folder {str(directory)!r} does not exist"
-        )
-    try:
-        handle, name = tempfile.mkstemp(
-            dir=directory, prefix=f".{target.name}.", suffix=TEMPORARY_SUFFIX
-        )
-    except OSError as exn:
-        raise OutputError(
-            str(target), f"cannot write there: {exn.strerror}"
-        ) from exn
-    os.close(handle)
-    Path(name).unlink(missing_ok=True)
+    _temporary_beside(target).unlink(missing_ok=True)
     return target
 
 
