@@ -52,6 +52,7 @@ PAPER_50 = 1.29  # [s]
 PAPER_GAP_50 = 0.043  # [m^3]
 AUTHORS_50 = "1.4-1.7"  # [s], absolute gap 0.032-0.048 m^3
 TARGET_1PCT = 0.5  # [s]
+PAPER_ABS_GAP = 0.043  # the paper's precision of Fig. 7 [m^3]
 TABLE_RADIUS = 0.55  # radius of the ball polytopes of Table I [m/s^2]
 BOUNDS_RADIUS = 0.1  # radius of the bounds formulation [m/s^2]; eq. (8)
 # is so conservative that P is empty for r >~ 0.4 on this stance
@@ -154,17 +155,39 @@ def part_a(stance: Any, G: Any, quick: bool) -> tuple[dict, list]:
 
 
 def part_b(stance: Any, G: Any, quick: bool) -> tuple[dict, list]:
+    """P to a 1 % relative gap, and to the paper's own precision.
+
+    The paper's "0.043 m^3 (1.02 %)" is an absolute gap, 1.02 % of the
+    4.19 m^3 CoM ball: about 10 % of P's volume, so it is compared with a
+    run at ``abs_tol`` = 0.043 m^3, not with the 1 % relative gap.
+    """
     timing, region = measure(
         lambda: robust_polyhedron(stance, G, tol=0.01, max_iter=2000),
         runs=1 if quick else 3,
         warmup=0,
     )
+    paper_timing, paper_region = measure(
+        lambda: robust_polyhedron(
+            stance, G, tol=0.0, abs_tol=PAPER_ABS_GAP, max_iter=2000
+        ),
+        runs=1 if quick else 3,
+        warmup=0,
+    )
+    ball = 4.0 / 3.0 * np.pi * stance.com_ball.radius**3
     data = {
         "time": timing.as_dict(),
         "iterations": region.iterations,
         "solver_calls": region.solver_calls,
         "relative_gap": region.relative_gap,
         "volume_inner_m3": region.measure_inner,
+        "paper_precision": {
+            "time": paper_timing.as_dict(),
+            "abs_gap_m3": paper_region.measure_outer
+            - paper_region.measure_inner,
+            "iterations": paper_region.iterations,
+            "gap_of_ball": PAPER_ABS_GAP / ball,
+            "relative_gap": paper_region.relative_gap,
+        },
     }
     rows = [
         row(
@@ -173,9 +196,20 @@ def part_b(stance: Any, G: Any, quick: bool) -> tuple[dict, list]:
             "s",
             cpu=timing.cpu_median,
             target=TARGET_1PCT,
-            paper="~1 (1.02 %)",
-            note=f"{region.iterations} iterations",
-        )
+            note=f"{region.iterations} iterations; the paper reports no "
+            "run to this precision",
+        ),
+        row(
+            f"(b) P to the paper's gap, {PAPER_ABS_GAP} m^3 (median)",
+            paper_timing.median,
+            "s",
+            cpu=paper_timing.cpu_median,
+            paper="~1",
+            note=f"{paper_region.iterations} iterations; "
+            f"{PAPER_ABS_GAP} m^3 is {PAPER_ABS_GAP / ball:.2%} of the "
+            f"{ball:.2f} m^3 CoM ball (the paper's '1.02 %') and "
+            f"{paper_region.relative_gap:.1%} of P",
+        ),
     ]
     return data, rows
 
