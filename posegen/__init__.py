@@ -26,6 +26,16 @@ this package does not import.
 
 from robust_region import __version__
 
+try:  # the [posegen] extra; say so instead of a bare ModuleNotFoundError
+    import casadi  # noqa: F401
+    import coal  # noqa: F401
+    import pinocchio  # noqa: F401
+except ImportError as _missing:
+    raise ImportError(
+        f"posegen needs the [posegen] extra ({_missing.name} is missing): "
+        "pip install 'robust-posegen[posegen]'"
+    ) from _missing
+
 from .batch import BatchRecord, solve_batch
 from .blocks import BuildContext, ProblemData, Rows
 from .compare import Comparison, compare_scenario, comparison_markdown

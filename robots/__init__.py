@@ -22,6 +22,15 @@ Example:
 
 from robust_region import __version__
 
+try:  # the [posegen] extra; say so instead of a bare ModuleNotFoundError
+    import coal  # noqa: F401
+    import pinocchio  # noqa: F401
+except ImportError as _missing:
+    raise ImportError(
+        f"robots needs the [posegen] extra ({_missing.name} is missing): "
+        "pip install 'robust-posegen[posegen]'"
+    ) from _missing
+
 from .catalog import (
     FaceSpec,
     FootSpec,

@@ -175,6 +175,12 @@ P = rr.robust_polyhedron(stance, rr.lozenge(0.55, stance.gravity), tol=3e-2)
 assert P.measure_inner > 0.4, P.measure_inner
 from robust_region.cli import main
 assert main(["static", "paper_stance", "--out", "polygon.json"]) == 0
+try:
+    import posegen
+except ImportError as exn:
+    assert "pip install 'robust-posegen[posegen]'" in str(exn), exn
+else:
+    raise AssertionError("posegen imported without its dependencies")
 """
     done = subprocess.run(
         [sys.executable, "-c", code],
