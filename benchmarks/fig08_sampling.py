@@ -1,21 +1,33 @@
-"""Fig. 8: computed P versus the convex hull of robust samples.
+"""Fig. 8 at the paper's scale: computed P versus the hull of robust samples.
 
-For ball polytopes G with |G| = 4, 8, 10, 18 vertices (``acc.ball(r, k)``,
-vertices on the sphere of radius r around gravity) and residual radii r in
-[0.55, 3.55] m/s^2, P is computed by recursive projection (tol 1e-2) on
-the paper's stance; CoMs drawn uniformly in the bounding box of
-:math:`P_{outer}` are tested for robustness against the 18-vertex ball
-``acc.ball(r, 18)`` (one SOCP per point), and the hull H of the robust
-samples is compared with :math:`P_{inner}` by eq. (31).
+As in the paper (section VI-C): for ball polytopes G with |G| = 4, 8, 10,
+18 vertices (``acc.ball(r, k)``: vertices on the sphere of radius r around
+gravity) and 20 residual radii r linearly spaced in [0.55, 3.55] m/s^2, P
+is computed by recursive projection (tol 1e-2) on the paper's stance;
+10^5 CoMs drawn uniformly in the bounding box of :math:`P_{outer}` are
+tested for robustness against the 18-vertex ball ``acc.ball(r, 18)``, and
+the hull H of the robust samples is compared with :math:`P_{inner}` by the
+normalized symmetric difference δ of eq. (31).
 
-Sizes: the paper uses 20 radii and 10^5 samples per polyhedron
-(``--full``, about 2 h here); the default is 8 radii x 2000 samples
-(~2 min) and ``--quick`` 3 radii x 300 samples (for ``run_all --quick``).
-With few samples the hull of the robust samples is noticeably smaller
-than P, so δ is dominated by the sampling density, not by P.
+The samples are decided by the certified incremental tester
+(:func:`robust_region.testing.classify_points`): every decision is backed
+by a support point (inside) or a supporting plane (outside), a few hundred
+SOCPs per 10^5 samples instead of the paper's one SOCP per sample, so the
+whole figure takes minutes. Samples the tester left undecided at its
+budget are counted (they must be 0 for the decisions to be certified).
+
+Ablation (at r = 1.5 m/s^2): the sample count 10^3, 10^4, 10^5 for
+|G| = 4 and 18, and the test ball's polytope inscribed in the ball (the
+paper's, vertices on the sphere) versus circumscribed about it.
+
+The paper gives Fig. 8 as a plot only; its text says that "at high number
+of vertices, and at any residual radius, the difference between the two
+objects is very small" and that it "increases as the residual radius
+increases". Both statements are checked on our numbers and the report's
+sentences are worded from them.
 
 Writes fig08_sampling.png and fig08_sampling.json. Run:
-``.venv/bin/python benchmarks/fig08_sampling.py [--quick | --full]``.
+``.venv/bin/python benchmarks/fig08_sampling.py [--quick]``.
 """
 
 from __future__ import annotations
@@ -34,97 +46,167 @@ from robust_region.region import robust_polyhedron
 from robust_region.sampling import sample_validation
 
 VERTEX_COUNTS = (4, 8, 10, 18)  # |G| of the computed P
-TEST_VERTICES = 18  # |G| of the naive test (paper)
+TEST_VERTICES = 18  # |G| of the test (paper)
 RADII = (0.55, 3.55)  # [m/s^2]
 SIZES = {  # (number of radii, samples per polyhedron)
-    "quick": (3, 300),
-    "default": (8, 2000),
-    "full": (20, 100_000),
+    "quick": (3, 2000),
+    "paper": (20, 100_000),
 }
+ABLATION_RADIUS = 1.5  # [m/s^2]
+ABLATION_SAMPLES = (1_000, 10_000, 100_000)
 SEED = 20180201
 
 
-def main(quick: bool = False, full: bool = False) -> dict[str, Any]:
-    mode = "full" if full else "quick" if quick else "default"
+def _entry(
+    stance: Any,
+    k: int,
+    r: float,
+    n_samples: int,
+    rng: np.random.Generator,
+    *,
+    circumscribed: bool = False,
+) -> dict[str, Any]:
+    """P for |G| = k at radius r against the samples' hull."""
+    region = robust_polyhedron(stance, acc.ball(r, k, stance.gravity))
+    test = acc.ball(
+        r, TEST_VERTICES, stance.gravity, circumscribed=circumscribed
+    )
+    result = sample_validation(
+        stance, region, test, n_samples, rng=rng, method="incremental"
+    )
+    return {
+        "vertices": k,
+        "radius": float(r),
+        "n_samples": result.n_samples,
+        "circumscribed_test": circumscribed,
+        "delta": delta(result.hull, region.inner),
+        "delta_outer": delta(result.hull, region.outer),
+        "volume_inner_m3": region.inner.volume,
+        "volume_outer_m3": region.outer.volume,
+        "volume_hull_m3": result.hull.volume,
+        "n_robust": result.n_robust,
+        "n_undecided": result.n_undecided,
+        "n_robust_outside_outer": result.n_robust_outside_outer,
+        "n_inner_not_robust": result.n_inner_not_robust,
+        "test_socps": result.n_solved,
+        "region_time_s": region.time_s,
+        "sampling_time_s": result.time_s,
+    }
+
+
+def _trends(entries: list[dict[str, Any]]) -> dict[str, Any]:
+    """The paper's two statements, measured on the main sweep."""
+    radii = sorted({e["radius"] for e in entries})
+    by = {(e["vertices"], e["radius"]): e["delta"] for e in entries}
+    # δ at |G| = 18 is "very small"; δ decreases with |G| at each r.
+    decreasing = sum(
+        all(
+            by[(a, r)] >= by[(b, r)] - 1e-3
+            for a, b in zip(VERTEX_COUNTS, VERTEX_COUNTS[1:], strict=False)
+        )
+        for r in radii
+    )
+    # δ increases with r: Spearman correlation per |G|.
+    correlations = {}
+    for k in VERTEX_COUNTS:
+        values = np.array([by[(k, r)] for r in radii])
+        ranks = np.argsort(np.argsort(values))
+        reference = np.arange(len(radii))
+        correlations[str(k)] = (
+            float(np.corrcoef(ranks, reference)[0, 1])
+            if len(radii) > 2
+            else float("nan")
+        )
+    return {
+        "radii": len(radii),
+        "decreasing_in_vertices": decreasing,
+        "max_delta_18": max(by[(TEST_VERTICES, r)] for r in radii),
+        "rank_correlation_with_radius": correlations,
+    }
+
+
+def _plot(entries: list[dict[str, Any]], n_samples: int) -> None:
+    figure, ax = plt.subplots(figsize=(6.4, 4.2))
+    for k in VERTEX_COUNTS:
+        points = sorted(
+            (e["radius"], e["delta"]) for e in entries if e["vertices"] == k
+        )
+        x, y = np.array(points).T
+        ax.plot(x, y, marker="o", markersize=3, label=f"|G| = {k}")
+    ax.set_xlabel("residual radius r [m s^-2]")
+    ax.set_ylabel("δ(H, P_inner) (eq. 31)")
+    ax.set_title(
+        "Fig. 8: hull H of robust samples vs computed P\n"
+        f"{n_samples:,} samples per P, decided with |G| = {TEST_VERTICES} "
+        "(certified tester)"
+    )
+    ax.grid(True, alpha=0.3)
+    ax.legend(title="vertices of G for P")
+    save_figure(figure, "fig08_sampling")
+
+
+def main(quick: bool = False) -> dict[str, Any]:
+    """Run the sweep and the ablation; write the JSON and the figure."""
+    mode = "quick" if quick else "paper"
     n_radii, n_samples = SIZES[mode]
     radii = np.linspace(*RADII, n_radii)
     stance = paper_stance()
     rng = np.random.default_rng(SEED)
-    entries = []
     start = time.perf_counter()
+    entries = []
     for k in VERTEX_COUNTS:
         for r in radii:
-            region = robust_polyhedron(stance, acc.ball(r, k, stance.gravity))
-            result = sample_validation(
-                stance,
-                region,
-                acc.ball(r, TEST_VERTICES, stance.gravity),
-                n_samples,
-                rng=rng,
-                progress=full,
-            )
-            entry = {
-                "vertices": k,
-                "radius": float(r),
-                "delta": delta(result.hull, region.inner),
-                "delta_outer": delta(result.hull, region.outer),
-                "delta_library": result.delta,
-                "volume_inner_m3": region.inner.volume,
-                "volume_outer_m3": region.outer.volume,
-                "volume_hull_m3": result.hull.volume,
-                "n_samples": result.n_samples,
-                "n_robust": result.n_robust,
-                "n_robust_outside_outer": result.n_robust_outside_outer,
-                "n_inner_not_robust": result.n_inner_not_robust,
-                "region_time_s": region.time_s,
-                "sampling_time_s": result.time_s,
-            }
+            entry = _entry(stance, k, float(r), n_samples, rng)
             entries.append(entry)
             print(
-                f"|G| = {k:2d}  r = {r:4.2f}  delta = {entry['delta']:.4f}"
-                f"  robust {result.n_robust}/{result.n_samples}"
-                f"  ({result.time_s:.1f} s)",
+                f"|G| = {k:2d}  r = {r:4.2f}  δ = {entry['delta']:.4f}  "
+                f"robust {entry['n_robust']}/{entry['n_samples']}  "
+                f"({entry['test_socps']} SOCPs, "
+                f"{entry['sampling_time_s']:.1f} s)",
                 flush=True,
             )
-    elapsed = time.perf_counter() - start
-
-    figure, ax = plt.subplots(figsize=(6.0, 4.0))
-    for k in VERTEX_COUNTS:
-        points = [
-            (e["radius"], e["delta"]) for e in entries if e["vertices"] == k
-        ]
-        x, y = np.array(points).T
-        ax.plot(x, y, marker="o", label=f"|G| = {k}")
-    ax.set_xlabel("margin r [m s^-2]")
-    ax.set_ylabel("error δ (eq. 31)")
-    ax.set_title(
-        f"Fig. 8: hull of robust samples vs P_inner\n"
-        f"{n_samples} samples per P, tested with |G| = {TEST_VERTICES}"
-    )
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    save_figure(figure, "fig08_sampling")
-
-    rows = []
-    for k in VERTEX_COUNTS:
-        values = [e["delta"] for e in entries if e["vertices"] == k]
-        rows.append(
-            row(
-                f"Fig. 8 max δ over r, |G| = {k}",
-                float(max(values)),
-                "-",
-                paper="< 0.15 (10^5 samples)",
-                note=(
-                    f"mean {np.mean(values):.3f}; {n_samples} samples, "
-                    f"{n_radii} radii"
-                ),
-            )
+    sweep_s = time.perf_counter() - start
+    counts = ABLATION_SAMPLES[:2] if quick else ABLATION_SAMPLES
+    ablation = [
+        _entry(stance, k, ABLATION_RADIUS, n, rng)
+        for k in (4, TEST_VERTICES)
+        for n in counts
+    ]
+    ablation += [
+        _entry(
+            stance,
+            k,
+            ABLATION_RADIUS,
+            counts[-1],
+            rng,
+            circumscribed=True,
         )
+        for k in (4, TEST_VERTICES)
+    ]
+    elapsed = time.perf_counter() - start
+    _plot(entries, n_samples)
+    trends = _trends(entries)
+    undecided = sum(e["n_undecided"] for e in entries + ablation)
     wrong = sum(
         e["n_robust_outside_outer"]
         for e in entries
         if e["vertices"] == TEST_VERTICES
     )
+    rows = []
+    for k in VERTEX_COUNTS:
+        values = [e["delta"] for e in entries if e["vertices"] == k]
+        rows.append(
+            row(
+                f"Fig. 8 δ over r, |G| = {k} (max)",
+                float(max(values)),
+                "-",
+                paper="small at high |G| (plot)",
+                note=(
+                    f"min {min(values):.3f}, mean {np.mean(values):.3f}; "
+                    f"{n_samples:,} samples x {n_radii} radii"
+                ),
+            )
+        )
     rows.append(
         row(
             "Fig. 8 robust samples outside P_outer (|G| = 18)",
@@ -134,6 +216,28 @@ def main(quick: bool = False, full: bool = False) -> dict[str, Any]:
             note="same G for P and the test: must be 0",
         )
     )
+    rows.append(
+        row(
+            "Fig. 8 samples undecided by the certified tester",
+            float(undecided),
+            "points",
+            target=0.0,
+            note="every decision backed by a support point or a plane",
+        )
+    )
+    for entry in ablation:
+        test = "circumscribed" if entry["circumscribed_test"] else "inscribed"
+        rows.append(
+            row(
+                f"ablation r = {ABLATION_RADIUS}: |G| = {entry['vertices']}, "
+                f"{entry['n_samples']:,} samples, {test} test ball",
+                entry["delta"],
+                "-",
+                note=f"{entry['n_robust']} robust, {entry['test_socps']} "
+                "SOCPs",
+            )
+        )
+    print_rows("Fig. 8: P versus sampling", rows)
     result = {
         "script": "fig08_sampling",
         "mode": mode,
@@ -141,29 +245,25 @@ def main(quick: bool = False, full: bool = False) -> dict[str, Any]:
         "n_radii": n_radii,
         "n_samples": n_samples,
         "test_vertices": TEST_VERTICES,
+        "tester": "robust_region.testing.classify_points (incremental)",
         "g_convention": "acc.ball(r, k): k vertices on the sphere of "
         "radius r around gravity (regular tetrahedron for 4, Fibonacci "
         "lattice otherwise)",
         "seed": SEED,
         "time_s": elapsed,
+        "sweep_time_s": sweep_s,
+        "trends": trends,
         "entries": entries,
+        "ablation": ablation,
         "rows": rows,
     }
     write_json("fig08_sampling", result)
-    print_rows("Fig. 8: P versus sampling", rows)
     return result
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    group = parser.add_mutually_exclusive_group()
-    group.add_argument(
-        "--quick", action="store_true", help="3 radii x 300 samples"
+    parser.add_argument(
+        "--quick", action="store_true", help="3 radii x 2000 samples"
     )
-    group.add_argument(
-        "--full",
-        action="store_true",
-        help="the paper's 20 radii x 10^5 samples",
-    )
-    arguments = parser.parse_args()
-    main(quick=arguments.quick, full=arguments.full)
+    main(quick=parser.parse_args().quick)

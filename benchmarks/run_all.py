@@ -42,11 +42,11 @@ OWN = (
     "sec9_postures",
     "bench_framework",
     "bench_batch",
+    "fig08_sampling",
 )
 
 #: Scripts written by other modules, run as subprocesses.
 EXTERNAL = (
-    "fig08_sampling",
     "fig12_morphing",
     "bench_kinematics",
     "bench_posture",
@@ -91,6 +91,7 @@ ROBUST_NOTE = (
 #: function of the script's result that words it from the numbers.
 NOTES: dict[str, Any] = {
     "bench_static": lambda result: _static_note(result),
+    "fig08_sampling": lambda result: _fig08_note(result),
     "bench_robust": lambda result: _targets_note(result) + " " + ROBUST_NOTE,
     "fig04_05_06_regions": (
         "Same stance as the paper; volumes are inner approximations at the "
@@ -144,6 +145,38 @@ def _targets_note(result: dict[str, Any]) -> str:
     if missed:
         parts.append("Targets missed: " + "; ".join(missed) + ".")
     return " ".join(parts)
+
+
+def _fig08_note(result: dict[str, Any]) -> str:
+    """Fig. 8's note: the paper's two statements checked on our data."""
+    trends = result["trends"]
+    radii = trends["radii"]
+    correlations = trends["rank_correlation_with_radius"]
+    rising = [k for k, c in correlations.items() if c > 0.5]
+    ablation = [e for e in result["ablation"] if not e["circumscribed_test"]]
+    dense = {(e["vertices"], e["n_samples"]): e["delta"] for e in ablation}
+    counts = sorted({n for _, n in dense})
+    density = ", ".join(
+        f"{dense[(18, n)]:.3f} at {n:,}" for n in counts if (18, n) in dense
+    )
+    return (
+        f"{result['n_samples']:,} samples per P over {radii} radii, decided "
+        "by the certified incremental tester (|G| = 18). The paper: δ is "
+        "'very small at high number of vertices' - ours reaches at most "
+        f"{trends['max_delta_18']:.3f} for |G| = 18; δ decreases with |G| "
+        f"at {trends['decreasing_in_vertices']} of {radii} radii. The "
+        "paper: δ 'increases as the residual radius increases' - the rank "
+        "correlation of δ with r is "
+        + ", ".join(f"{c:+.2f} (|G| = {k})" for k, c in correlations.items())
+        + ", so it holds for "
+        + (f"|G| = {', '.join(rising)}" if rising else "no |G|")
+        + ". The residual δ "
+        "at |G| = 18 is the sampling density: at r = "
+        f"{ablation[0]['radius']} it is {density} samples. "
+        "Circumscribing the test ball's polytope (a conservative test) "
+        "instead of inscribing it (the paper's) changes δ as listed in the "
+        "ablation rows."
+    )
 
 
 def _static_note(result: dict[str, Any]) -> str:

@@ -82,8 +82,8 @@ class SamplingResult:
         hull: Convex hull of the robust samples.
         delta: :math:`\\delta(H, P_{inner})` of eq. (31) [-].
         delta_outer: :math:`\\delta(H, P_{outer})` [-].
-        n_solved: SOCPs solved (samples outside the CoM ball are rejected
-            without a solve).
+        n_solved: SOCPs solved (naive: samples outside the CoM ball are
+            rejected without a solve; incremental: the tester's SOCPs).
         time_s: Wall time [s].
         n_robust_outside_outer: Robust samples outside
             :math:`P_{outer}` (0 for a correct region tested with its own
@@ -91,6 +91,8 @@ class SamplingResult:
         n_inner_not_robust: Non-robust samples inside :math:`P_{inner}`
             (0 for a correct region tested with its own G).
         box: Sampling box ``(lower, upper)``, each shape (3,) [m].
+        n_undecided: Samples the incremental tester left undecided at its
+            budget and counted as not robust (0 for the naive test).
     """
 
     points: np.ndarray
@@ -103,6 +105,7 @@ class SamplingResult:
     n_robust_outside_outer: int
     n_inner_not_robust: int
     box: tuple[np.ndarray, np.ndarray]
+    n_undecided: int = 0
 
     @property
     def n_samples(self) -> int:
@@ -255,16 +258,20 @@ def sample_validation(
     box_margin: float = 0.0,
     tol: float = SLACK_TOL,
     containment_tol: float = CONTAINMENT_TOL,
+    method: str = "naive",
     **solver_options: Any,
 ) -> SamplingResult:
     """Compare a computed polyhedron with the hull of robust samples (Fig. 8).
 
     Draws ``n_samples`` CoMs uniformly in the bounding box of the outer
     approximation's vertices (enlarged by ``box_margin``), classifies them
-    with :func:`naive_classify` for ``accelerations_for_test`` (the paper
-    uses ``ball(r, 18)``), and computes the hull :math:`H` of the robust
-    ones and :math:`\\delta(H, P_{inner})`, :math:`\\delta(H, P_{outer})`
-    (eq. 31).
+    for ``accelerations_for_test`` (the paper uses ``ball(r, 18)``) with
+    :func:`naive_classify` (one SOCP per sample, as the paper) or the
+    certified incremental tester
+    :func:`robust_region.testing.classify_points` (each decision backed by
+    a support point or a plane; a few hundred SOCPs for 10^5 samples), and
+    computes the hull :math:`H` of the robust ones and
+    :math:`\\delta(H, P_{inner})`, :math:`\\delta(H, P_{outer})` (eq. 31).
 
     Args:
         stance: The stance the region was computed for.
@@ -283,6 +290,7 @@ def sample_validation(
         tol: Slack tolerance of the naive test [-] (units of weight).
         containment_tol: Distance [m] used for the two containment
             counts of the result.
+        method: ``"naive"`` or ``"incremental"`` (see above).
         **solver_options: Clarabel settings.
 
     Returns:
@@ -307,15 +315,35 @@ def sample_validation(
     lower = np.min(outer.vertices, axis=0) - box_margin
     upper = np.max(outer.vertices, axis=0) + box_margin
     points = generator.uniform(lower, upper, size=(int(n_samples), 3))
-    mask = naive_classify(
-        stance,
-        points,
-        accelerations_for_test,
-        tol=tol,
-        progress=progress,
-        **solver_options,
-    )
-    n_solved = int(np.count_nonzero(stance.in_com_ball(points, BALL_TOL)))
+    if method == "naive":
+        mask = naive_classify(
+            stance,
+            points,
+            accelerations_for_test,
+            tol=tol,
+            progress=progress,
+            **solver_options,
+        )
+        n_solved = int(np.count_nonzero(stance.in_com_ball(points, BALL_TOL)))
+        undecided = 0
+    elif method == "incremental":
+        from .testing import classify_points
+
+        tested = classify_points(
+            stance,
+            accelerations_for_test,
+            points,
+            method="incremental",
+            progress=progress,
+            **solver_options,
+        )
+        mask = np.asarray(tested.mask, dtype=bool)
+        n_solved = int(tested.solver_calls)
+        undecided = int(tested.rejected_at_max_iter)
+    else:
+        raise InvalidInputError(
+            "method", method, "expected 'naive' or 'incremental'"
+        )
     robust = points[mask]
     if robust.shape[0] < 4:
         raise TooFewSamplesError(robust.shape[0], int(n_samples))
@@ -336,6 +364,7 @@ def sample_validation(
         n_robust_outside_outer=int(np.count_nonzero(outside)),
         n_inner_not_robust=int(np.count_nonzero(in_inner & ~mask)),
         box=(lower, upper),
+        n_undecided=undecided,
     )
     for array in (result.points, result.mask, lower, upper):
         array.setflags(write=False)

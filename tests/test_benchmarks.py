@@ -16,7 +16,7 @@ import pytest
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 
-EXTERNAL = ("fig08_sampling", "fig12_morphing", "bench_kinematics")
+EXTERNAL = ("fig12_morphing", "bench_kinematics")
 
 #: Dotted paths that must hold finite numbers in each script's JSON.
 EXPECTED = {
@@ -58,6 +58,11 @@ EXPECTED = {
         "max_volume_error_clipped",
     ],
     "sec9_postures": ["ok"],
+    "fig08_sampling": [
+        "trends.max_delta_18",
+        "trends.decreasing_in_vertices",
+        "sweep_time_s",
+    ],
     "bench_batch": [
         "throughput_per_s.plain",
         "throughput_per_s.dask_2",
@@ -69,6 +74,7 @@ EXPECTED = {
 }
 
 FIGURES = (
+    "fig08_sampling",
     "fig04_lozenge",
     "fig05_bounds",
     "fig06_static",

@@ -103,3 +103,26 @@ def test_sample_validation_too_few_robust(paper, lozenge_region):
     huge = acc.lozenge(30.0, paper.gravity)  # no CoM is robust to it
     with pytest.raises(TooFewSamplesError, match="only 0 of 20 samples"):
         sample_validation(paper, lozenge_region, huge, 20, rng=0)
+
+
+def test_incremental_tester_agrees_with_the_naive_one():
+    """sample_validation's certified incremental route gives the same
+    decisions as one SOCP per sample (independent routes)."""
+    from robust_region import accelerations as acc
+    from robust_region.examples import paper_stance
+    from robust_region.region import robust_polyhedron
+    from robust_region.sampling import sample_validation
+
+    stance = paper_stance()
+    G = acc.ball(1.5, 8, stance.gravity)
+    region = robust_polyhedron(stance, G, tol=3e-2)
+    test = acc.ball(1.5, 18, stance.gravity)
+    naive = sample_validation(stance, region, test, 300, rng=3)
+    fast = sample_validation(
+        stance, region, test, 300, rng=3, method="incremental"
+    )
+    np.testing.assert_array_equal(naive.points, fast.points)
+    assert fast.n_undecided == 0
+    disagree = np.count_nonzero(naive.mask != fast.mask)
+    assert disagree <= 1, disagree  # only at the solvers' tolerance
+    assert fast.n_solved < naive.n_solved
