@@ -226,11 +226,13 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-#: Help of a scenario argument.
-SCENARIO_HELP = (
-    "scenario JSON file, or a shipped scenario: talos_feet, "
-    "talos_feet_hand, talos_foot_hand, talos_squeeze_box"
-)
+def _scenario_help() -> str:
+    """Help of a scenario argument, listing the shipped scenarios."""
+    from .scenarios import shipped_scenarios
+
+    return "scenario JSON file, or a shipped scenario: " + ", ".join(
+        shipped_scenarios()
+    )
 
 
 def _scenario_path(text: str) -> Path:
@@ -255,7 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True)
 
     solve = commands.add_parser("solve", help="solve one posture")
-    solve.add_argument("scenario", type=_scenario_path, help=SCENARIO_HELP)
+    solve.add_argument("scenario", type=_scenario_path, help=_scenario_help())
     kind = solve.add_mutually_exclusive_group()
     kind.add_argument(
         "--static", action="store_true", help="static posture (default)"
@@ -348,7 +350,9 @@ def build_parser() -> argparse.ArgumentParser:
     batch.set_defaults(func=_cmd_batch)
 
     compare = commands.add_parser("compare", help="static vs robust posture")
-    compare.add_argument("scenario", type=_scenario_path, help=SCENARIO_HELP)
+    compare.add_argument(
+        "scenario", type=_scenario_path, help=_scenario_help()
+    )
     compare.add_argument(
         "--mode",
         choices=("region", "direct"),

@@ -29,6 +29,15 @@ def test_talos_robust_posture(tmp_path):
     assert "robustness margin" in out and "margin" in out.splitlines()[-1]
 
 
+def test_robot_postures_g1_and_romeo(tmp_path):
+    """S and R for g1 and romeo, each verified on the meshes by the
+    script (it exits non-zero when a verification fails)."""
+    out = run("robot_postures.py", cwd=tmp_path)
+    assert "g1_feet_palm: robust margin" in out
+    assert "romeo_step_hand: robust margin" in out
+    assert "FAIL" not in out
+
+
 def test_cli_on_paper_stance(tmp_path):
     out = tmp_path / "p.json"
     subprocess.run(

@@ -25,12 +25,20 @@ VALID = {
 }
 
 
-@pytest.mark.parametrize("path", sorted(EXAMPLES.glob("talos_*.json")))
+@pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.json")))
 def test_examples_parse(path):
     scenario = load_scenario(path)
-    assert scenario.robot == "talos"
+    assert scenario.robot == path.stem.split("_")[0]
     assert scenario.accelerations() is not None
     assert scenario.collisions
+
+
+def test_every_catalog_robot_has_a_shipped_scenario():
+    from posegen.scenarios import shipped_scenarios
+    from robots import list_robots
+
+    robots = {load_scenario(name).robot for name in shipped_scenarios()}
+    assert set(list_robots()) <= robots
 
 
 def _with(**changes):

@@ -1,4 +1,4 @@
-"""Scenario files shipped with posegen (the paper's section IX pairs).
+"""Scenario files shipped with posegen (section IX pairs and more).
 
 The JSON files of this folder are package data, so they are found in an
 installed wheel as in the source tree; the command line accepts their
@@ -11,6 +11,9 @@ bare names wherever it takes a scenario file::
 ``talos_feet_hand``    both feet and the right hand on a wall
 ``talos_foot_hand``    the left foot and the right hand on a table edge
 ``talos_squeeze_box``  both feet and two palms squeezing a box
+``g1_feet_palm``       g1: both feet and the right palm on a table
+``romeo_step_hand``    romeo: a foot on a 0.1 m step, the left palm on a
+                       wall
 =====================  ==================================================
 """
 
