@@ -105,7 +105,7 @@ def main(out_dir: Path) -> None:
         out_dir / "talos_step_sequence.html",
         robot=robot,
         environment=environment,
-        names=[r.step.name for r in results],
+        labels=[r.step.name for r in results],
     )
     print(f"viewer: {path}")
 

@@ -149,12 +149,17 @@ def _plots(case: DemoCase, directory: Path) -> list[Path]:
     """Region plots of a case; returns the PNG files."""
     from robust_region.plotting import save_region_plot
 
+    coms = {
+        "S (static posture)": case.static["com"],
+        "R (robust posture)": case.robust["com"],
+    }
     files = [
         save_region_plot(
             case.static_polygon,
             directory / "static_polygon.png",
             case.stance,
             title=f"{case.name}: static polygon",
+            coms=coms,
         )
     ]
     if case.robust_polyhedron is not None:
@@ -165,6 +170,7 @@ def _plots(case: DemoCase, directory: Path) -> list[Path]:
                 case.stance,
                 static_polygon=case.static_polygon,
                 title=f"{case.name}: robust polyhedron P",
+                coms=coms,
             )
         )
     return files
@@ -192,8 +198,10 @@ def _report(
         "",
         "S keeps the CoM in the static polygon; R keeps it in the robust",
         "polyhedron P of the scenario's acceleration set G. Distances are",
-        "positive inside. Forces in the viewers: 1 mm per N; friction",
-        "cones: half-angle atan(mu).",
+        "positive inside. In the viewers: one force arrow per contact",
+        "surface (0.8 m = the total contact force), friction cones 0.2 m",
+        "high with half-angle atan(mu), P drawn above the floor (tick",
+        "'show all of P' for the rest).",
         "",
         table.rstrip(),
         "",

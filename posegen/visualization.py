@@ -6,16 +6,22 @@ compute code never does. A :class:`SceneViewer` draws, for one or more
 depend on the solver's classes):
 
 * the robot in its posture, through Pinocchio's
-  :class:`~pinocchio.visualize.MeshcatVisualizer` with the visual meshes,
-  every mesh recoloured with one colour per posture;
-* each contact point with its linearised-free friction cone (apex at the
-  point, axis along the normal, half-angle :math:`\arctan \mu`, height
-  :data:`CONE_HEIGHT`) and its contact force as an arrow of
-  :data:`FORCE_SCALE` metres per newton;
+  :class:`~pinocchio.visualize.MeshcatVisualizer`, every mesh recoloured
+  with one colour per posture, and a text label ("static", "robust")
+  floating over it;
+* each contact surface with its support (the environment objects of the
+  document, and a patch under every contact that none of them supports),
+  its friction cone (apex at the centre of pressure, axis along the
+  normal, half-angle :math:`\arctan \mu`, a fixed height
+  :data:`CONE_HEIGHT`) and its resultant force as an arrow whose length
+  is :data:`WEIGHT_ARROW_LENGTH` times the force over the total contact
+  force (the robot's weight in static equilibrium);
 * the CoM as a sphere, its ground projection and the vertical between them;
-* the CoM region: a 2D static polygon as a vertical prism, a 3D robust
-  polyhedron :math:`P` as a translucent mesh (inner approximation) inside a
-  wireframe (outer approximation).
+* the CoM region: a 2D static polygon as a light wireframe prism over a
+  translucent footprint, a 3D robust polyhedron :math:`P` as a translucent
+  mesh (inner approximation) inside a wireframe (outer approximation),
+  clipped above the floor and support surfaces; the whole set is drawn
+  too, hidden, and shown by the page's "full P" toggle.
 
 Two postures (e.g. static and robust) go side by side in one scene, each
 under its own MeshCat path ``/meshcat/<name>`` shifted by an offset, so
@@ -28,20 +34,31 @@ animation moves them from posture to posture, holding each and blending
 consecutive ones along :func:`pinocchio.interpolate`, with each
 posture's contacts and label shown while it is held.
 
+Meshes are sent as indexed triangle arrays (float32 vertices, 16-bit
+indices when they fit), welded and, by default, simplified by vertex
+clustering on a :data:`MESH_RESOLUTION` grid (:func:`simplify_mesh`);
+``meshes="collision"`` draws the lighter collision meshes instead. In a
+static page every mesh is stored once, however many robots or nodes use
+it: a page of the demo, two talos with their regions and contacts, weighs
+2.8 MB, of which 1.6 MB of meshes and 0.9 MB of viewer script (1.3 MB
+with the collision meshes); meshcat's own export, which inlines each
+mesh file once per node, made 22 MB.
+
 Two back ends:
 
 * **offline** (default): the MeshCat commands are recorded in-process in a
   scene tree and :meth:`SceneViewer.static_html` returns a self-contained
-  HTML page (the viewer's JavaScript and every mesh inlined) that opens
-  from a file with no network and no server process;
+  HTML page (the viewer's JavaScript, every mesh once, a title and a
+  legend) that opens from a file with no network and no server process;
 * **live** (``live=True``): a MeshCat server process is started with both
   its ZeroMQ socket and its web server bound to ``127.0.0.1`` only
   (meshcat 0.3.2's own server listens on all interfaces), and stopped by
-  :meth:`SceneViewer.close` or on leaving the ``with`` block.
+  :meth:`SceneViewer.close` or on leaving the ``with`` block. Its meshes
+  are sent inline (no shared store), and its page has no legend.
 
 Example:
     >>> from posegen.visualization import SceneViewer
-    >>> with SceneViewer() as viewer:  # doctest: +SKIP
+    >>> with SceneViewer(title="talos_feet") as viewer:  # doctest: +SKIP
     ...     viewer.add_posture(static_doc, name="static", offset=(0, 0.6, 0))
     ...     viewer.add_posture(robust_doc, name="robust", offset=(0, -0.6, 0))
     ...     viewer.save_html("out/talos_feet.html")
@@ -50,8 +67,12 @@ Example:
 from __future__ import annotations
 
 import atexit
+import base64
 import contextlib
+import hashlib
+import html as html_escape
 import io
+import json
 import logging
 import os
 import select
@@ -60,9 +81,9 @@ import sys
 import tempfile
 import time
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any, Literal, NamedTuple
 
 import meshcat
 import meshcat.geometry as mg
@@ -73,7 +94,7 @@ import pinocchio as pin
 import umsgpack
 from meshcat.animation import Animation, AnimationClip
 from meshcat.commands import SetAnimation
-from meshcat.servers.tree import SceneTree
+from meshcat.servers.tree import SceneTree, walk
 from pinocchio.visualize import MeshcatVisualizer
 
 from robust_region.contacts import frame_from_normal
@@ -87,18 +108,22 @@ with warnings.catch_warnings():
 
 if TYPE_CHECKING:
     from robots import RobotModel
+    from robust_region.polyhedron import Polyhedron
 
 __all__ = [
     "ANIMATION_FPS",
     "COLORS",
     "CONE_HEIGHT",
-    "FORCE_SCALE",
     "FRAMES_PER_POSTURE",
     "Keyframe",
     "LOOPBACK",
+    "MESH_RESOLUTION",
+    "MeshKind",
     "SceneViewer",
     "TRANSITION_FRAMES",
+    "WEIGHT_ARROW_LENGTH",
     "arrow_mesh",
+    "clip_halfspaces",
     "cone_mesh",
     "export_html",
     "export_sequence_html",
@@ -106,16 +131,31 @@ __all__ = [
     "polyhedron_mesh",
     "prism_mesh",
     "sequence_keyframes",
+    "simplify_mesh",
 ]
 
 logger = logging.getLogger(__name__)
 
-#: Length of a force arrow per newton of force [m/N] (1 mm per N: the
-#: weight of a 90 kg robot spread on 8 foot corners gives 11 cm arrows).
-FORCE_SCALE = 1e-3
+#: Which meshes draw a robot: its visual meshes, or its (lighter)
+#: collision meshes.
+MeshKind = Literal["visual", "collision"]
 
-#: Height of the drawn friction cones along the contact normal [m].
-CONE_HEIGHT = 0.08
+#: Length of the arrow of a force equal to the total contact force [m]
+#: (the weight in static equilibrium): a foot carrying half of the
+#: weight gets a 0.4 m arrow, seen from across the room.
+WEIGHT_ARROW_LENGTH = 0.8
+
+#: Height of the drawn friction cones along the contact normal [m], one
+#: per contact surface: at this height a foot's cone (mu = 0.7) is 0.28 m
+#: wide at the top, around the shin.
+CONE_HEIGHT = 0.2
+
+#: Default cell size of the vertex clustering that simplifies the meshes
+#: [m] (:func:`simplify_mesh`): a vertex moves by at most
+#: :math:`\sqrt{3}` times it, 3.5 mm, invisible at the default camera;
+#: g1's 290 000 visual triangles become 150 000 (talos: 102 000 and
+#: 99 000).
+MESH_RESOLUTION = 2e-3
 
 #: Radius of the CoM sphere [m].
 COM_RADIUS = 0.03
@@ -125,7 +165,7 @@ COM_RADIUS = 0.03
 PRISM_HEIGHT = 1.2
 
 #: Number of vertical edges drawn for a prism's wireframe.
-PRISM_VERTICALS = 12
+PRISM_VERTICALS = 8
 
 #: The only address the live server binds to.
 LOOPBACK = "127.0.0.1"
@@ -163,6 +203,20 @@ ANIMATION_PATH = "/posegen_animation"
 #: Height of a sequence's label texts [m].
 LABEL_HEIGHT = 0.12
 
+#: Height of the floating "static" / "robust" labels over the robots [m].
+ROBOT_LABEL_HEIGHT = 0.16
+
+#: Height of a robot's label above its highest geometry origin [m] (the
+#: head's origin is about 0.2 m under the top of talos' head).
+ROBOT_LABEL_CLEARANCE = 0.4
+
+#: Force magnitude under which no arrow is drawn, relative to the total
+#: contact force [-].
+FORCE_DRAW_THRESHOLD = 1e-3
+
+#: Distance under which a contact point is on a support [m].
+SUPPORT_TOLERANCE = 0.01
+
 #: RGBA colours [0-1] per posture name; other names cycle through
 #: :data:`PALETTE`.
 COLORS: Mapping[str, tuple[float, float, float, float]] = {
@@ -178,12 +232,19 @@ PALETTE: tuple[tuple[float, float, float, float], ...] = (
     (0.75, 0.40, 0.75, 1.0),
 )
 
+#: Colour of the environment objects and support patches (0xRRGGBB).
+ENVIRONMENT_COLOR = 0x8B7D6B
+
+#: Sideways shift of the camera of :func:`export_html` [m], to its left,
+#: so that the postures stand clear of the legend in the top left.
+LEGEND_SHIFT = 0.3
+
 _CONE_COLOR = 0x33AA55
 _FORCE_COLOR = 0xDD2222
 _COM_COLOR = 0x111111
 _INNER_COLOR = 0x22AA88
 _OUTER_COLOR = 0x555555
-_PRISM_COLOR = 0x3388DD
+_PRISM_COLOR = 0x5599DD
 
 
 # ---------------------------------------------------------------------------
@@ -459,6 +520,141 @@ def polyhedron_edges(
         return np.zeros((0, 3))
     pairs = np.array(sorted(edges))
     return V[pairs].reshape(-1, 3)
+
+
+def simplify_mesh(
+    vertices: npt.ArrayLike,
+    faces: npt.ArrayLike,
+    resolution: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""Weld and optionally simplify a triangle mesh by vertex clustering.
+
+    Vertices are grouped by the cell of a grid of side :math:`h` (the
+    ``resolution``) they fall in, :math:`\lfloor v / h \rfloor`, and
+    each group is replaced by its mean; triangles whose three vertices
+    are not in three different groups disappear. Every vertex moves by at
+    most :math:`\sqrt{3} h`. Without a resolution only identical
+    vertices are merged (an STL file repeats each vertex in every
+    triangle that uses it), which changes no triangle.
+
+    Args:
+        vertices: Vertices [m], shape (n, 3).
+        faces: Vertex indices of each triangle, shape (m, 3).
+        resolution: Grid cell :math:`h` [m], positive, or None to weld
+            identical vertices only.
+
+    Returns:
+        ``(vertices, faces)``: float32 (n', 3) [m], every vertex used,
+        and uint32 (m', 3) with m' <= m, the orientation of the kept
+        triangles unchanged.
+
+    Raises:
+        InvalidInputError: Malformed arrays, indices out of range or a
+            resolution that is not positive.
+    """
+    V = np.asarray(vertices, dtype=float)
+    F = np.asarray(faces)
+    if V.ndim != 2 or V.shape[1] != 3 or not np.all(np.isfinite(V)):
+        raise InvalidInputError(
+            "vertices", V.shape, "expected finite values of shape (n, 3)"
+        )
+    if (
+        F.ndim != 2
+        or F.shape[1] != 3
+        or not np.issubdtype(F.dtype, np.integer)
+    ):
+        raise InvalidInputError(
+            "faces", F.shape, "expected integers of shape (m, 3)"
+        )
+    if F.size and (F.min() < 0 or F.max() >= len(V)):
+        raise InvalidInputError(
+            "faces",
+            (int(F.min()), int(F.max())),
+            f"indices not in [0, {len(V)})",
+        )
+    if resolution is None:
+        keys: np.ndarray = V
+    else:
+        if not (np.isfinite(resolution) and resolution > 0.0):
+            raise InvalidInputError(
+                "resolution", resolution, "must be positive [m] or None"
+            )
+        keys = np.floor(V / resolution).astype(np.int64)
+    if len(V) == 0:
+        return np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32)
+    _, group = np.unique(keys, axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    count = int(group.max()) + 1
+    merged = np.zeros((count, 3))
+    np.add.at(merged, group, V)
+    merged /= np.bincount(group, minlength=count)[:, None]
+    G = group[F]
+    keep = (G[:, 0] != G[:, 1]) & (G[:, 1] != G[:, 2]) & (G[:, 0] != G[:, 2])
+    G = G[keep]
+    used, compact = np.unique(G, return_inverse=True)
+    return (
+        merged[used].astype(np.float32),
+        compact.reshape(-1, 3).astype(np.uint32),
+    )
+
+
+def _obstacle(item: Any) -> Any:
+    """An obstacle of :mod:`posegen.environment` from its dict (or itself)."""
+    from .environment import Bar, Box, HalfSpace, obstacle_from_dict
+
+    if isinstance(item, (HalfSpace, Box, Bar)):
+        return item
+    return obstacle_from_dict(item)
+
+
+def clip_halfspaces(
+    environment: Iterable[Any] = (),
+    contacts: Sequence[Mapping[str, Any]] = (),
+    *,
+    vertical: npt.ArrayLike = (0.0, 0.0, 1.0),
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""Half-spaces :math:`A x \le b` above the floor and the supports.
+
+    The CoM region drawn with a posture is cut by these half-spaces so
+    that it does not extend under the ground the robot stands on: each
+    ``"plane"`` obstacle of the environment keeps its free side
+    :math:`n \cdot x \ge n \cdot p`, and the horizontal plane through the
+    lowest contact point (along ``vertical``) keeps what is above it.
+
+    Args:
+        environment: Obstacle objects of a posture-v1 document (or
+            :mod:`posegen.environment` obstacles, or an ``Environment``).
+        contacts: The ``"contacts"`` list of a posture-v1 document.
+        vertical: Upward direction (minus gravity's) [-], non-zero.
+
+    Returns:
+        ``(A, b)``: unit rows, shape (m, 3), and offsets [m], shape (m,);
+        m = 0 when there is neither a plane nor a contact point.
+
+    Raises:
+        InvalidInputError: A malformed obstacle, point or vertical.
+    """
+    from .environment import HalfSpace
+
+    up = _unit(vertical, "vertical")
+    rows: list[np.ndarray] = []
+    offsets: list[float] = []
+    for item in environment:
+        obstacle = _obstacle(item)
+        if isinstance(obstacle, HalfSpace):
+            rows.append(-obstacle.normal)
+            offsets.append(-float(obstacle.normal @ obstacle.point))
+    points = [
+        _vector_field(point, "world", f"contacts[{i}].points[{j}]")
+        for i, contact in enumerate(contacts)
+        for j, point in enumerate(contact.get("points", []))
+    ]
+    if points:
+        rows.append(-up)
+        offsets.append(-min(float(up @ p) for p in points))
+    if not rows:
+        return np.zeros((0, 3)), np.zeros(0)
+    return np.vstack(rows), np.asarray(offsets, dtype=float)
 
 
 # ---------------------------------------------------------------------------
@@ -755,10 +951,31 @@ def _live_window(server: _LiveServer) -> Any:
 # Scenes.
 
 
-def _hex_color(rgba: Sequence[float]) -> int:
+def _hex_color(rgba: Sequence[float] | np.ndarray) -> int:
     """``0xRRGGBB`` of an RGBA colour in [0, 1]."""
-    r, g, b = (int(round(255 * min(max(c, 0.0), 1.0))) for c in rgba[:3])
+    r, g, b = (
+        int(round(255 * min(max(float(c), 0.0), 1.0))) for c in rgba[:3]
+    )
     return (r << 16) | (g << 8) | b
+
+
+def _css_color(color: int) -> str:
+    """``#rrggbb`` of a ``0xRRGGBB`` colour."""
+    return f"#{color:06x}"
+
+
+class _OrderedMesh(mg.Mesh):  # type: ignore[misc]
+    """A mesh with a three.js ``renderOrder`` (higher: drawn later)."""
+
+    def __init__(self, geometry: Any, material: Any, order: int) -> None:
+        super().__init__(geometry, material)
+        self.order = int(order)
+
+    def lower(self) -> dict[str, Any]:
+        """The Object JSON with the render order."""
+        data: dict[str, Any] = super().lower()
+        data["object"]["renderOrder"] = self.order
+        return data
 
 
 def _mesh(
@@ -766,22 +983,40 @@ def _mesh(
     faces: np.ndarray,
     color: int,
     opacity: float = 1.0,
+    order: int = 0,
+    **properties: Any,
 ) -> mg.Mesh:
+    """A Lambert-shaded triangle mesh (extra three.js material fields).
+
+    ``order`` is three.js' ``renderOrder``: among the translucent objects,
+    a higher one is drawn later, over the others when it does not test
+    depth.
+    """
     material = mg.MeshLambertMaterial(
-        color=color, opacity=opacity, transparent=opacity < 1.0
+        color=color, opacity=opacity, transparent=opacity < 1.0, **properties
     )
-    return mg.Mesh(
-        mg.TriangularMeshGeometry(
-            vertices, np.asarray(faces, dtype=np.uint32)
-        ),
-        material,
+    geometry = mg.TriangularMeshGeometry(
+        vertices, np.asarray(faces, dtype=np.uint32)
     )
+    if order:
+        return _OrderedMesh(geometry, material, order)
+    return mg.Mesh(geometry, material)
 
 
-def _segments(points: np.ndarray, color: int, linewidth: float = 2.0) -> Any:
+def _segments(
+    points: np.ndarray,
+    color: int,
+    linewidth: float = 2.0,
+    opacity: float = 1.0,
+) -> Any:
     return mg.LineSegments(
         mg.PointsGeometry(np.asarray(points, dtype=np.float32).T),
-        mg.LineBasicMaterial(color=color, linewidth=linewidth),
+        mg.LineBasicMaterial(
+            color=color,
+            linewidth=linewidth,
+            opacity=opacity,
+            transparent=opacity < 1.0,
+        ),
     )
 
 
@@ -804,25 +1039,321 @@ def _dimension(region: Any) -> int:
     return int(getattr(region, "dimension", 0))
 
 
-def _region_set(data: Any, dimension: int) -> tuple[np.ndarray, Any]:
-    """Vertices and facets (3D) of an inner/outer set of a region."""
-    if isinstance(data, Mapping):
-        vertices = np.asarray(data["vertices"], dtype=float)
-        A = np.asarray(data["A"], dtype=float)
-        b = np.asarray(data["b"], dtype=float)
-    else:
-        vertices = np.asarray(data.vertices, dtype=float)
-        A = np.asarray(data.A, dtype=float)
-        b = np.asarray(data.b, dtype=float)
+def _region_set(data: Any, dimension: int) -> Polyhedron:
+    """An inner/outer set of a region (dict or object) as a Polyhedron."""
+    from robust_region.polyhedron import Polyhedron
+
+    get = data.get if isinstance(data, Mapping) else data.__getattribute__
+    try:
+        vertices = np.asarray(get("vertices"), dtype=float)
+        A = np.asarray(get("A"), dtype=float)
+        b = np.asarray(get("b"), dtype=float)
+    except (AttributeError, KeyError, TypeError, ValueError) as exn:
+        raise InvalidInputError(
+            "region", data, f"expected vertices, A and b ({exn})"
+        ) from exn
     if vertices.ndim != 2 or vertices.shape[1] != dimension:
         raise InvalidInputError(
             "region.vertices", vertices, f"expected shape (n, {dimension})"
         )
-    if dimension == 2:
-        return vertices, None
-    from robust_region.polyhedron import Polyhedron
+    return Polyhedron(A, b, vertices)
 
-    return vertices, Polyhedron(A, b, vertices).facets(tol=1e-6)
+
+def _clipped(
+    polyhedron: Polyhedron, A: np.ndarray, b: np.ndarray
+) -> Polyhedron | None:
+    """``polyhedron`` cut by :math:`A x \\le b`; None when nothing is left.
+
+    Returns the polyhedron itself when no vertex violates a row.
+    """
+    from robust_region.exceptions import EmptyRegionError, GeometryError
+    from robust_region.polyhedron import polyhedron_from_halfspaces
+
+    if len(A) == 0 or np.all(polyhedron.vertices @ A.T <= b + 1e-9):
+        return polyhedron
+    try:
+        return polyhedron_from_halfspaces(
+            np.vstack([polyhedron.A, A]), np.concatenate([polyhedron.b, b])
+        )
+    except (EmptyRegionError, GeometryError) as exn:
+        logger.info("the clipped region is empty (%s)", exn)
+        return None
+
+
+# -- meshes ------------------------------------------------------------------
+
+#: Prefix of the strings that stand for a stored array in the commands of
+#: a static page (resolved by the page's script, see :func:`_page`).
+_BLOB_PREFIX = "posegen-blob:"
+
+#: Mesh arrays by (file, scale, resolution): both robots of a scene, and
+#: every scene of a process, read and simplify each file once.
+_MESH_CACHE: dict[
+    tuple[str, tuple[float, ...], float | None], tuple[np.ndarray, np.ndarray]
+] = {}
+
+
+def _read_binary_stl(path: str) -> np.ndarray | None:
+    """Triangle soup of a binary STL file, (3m, 3) [file units], or None.
+
+    None for any other file (ASCII STL, another format, unreadable): the
+    caller then takes the triangles from the loaded coal geometry.
+    """
+    try:
+        data = Path(path).read_bytes()
+    except OSError:
+        return None
+    if len(data) < 84:
+        return None
+    count = int(np.frombuffer(data, "<u4", 1, 80)[0])
+    if len(data) != 84 + 50 * count:
+        return None
+    record = np.dtype(
+        [("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("flags", "<u2")]
+    )
+    triangles = np.frombuffer(data, record, count, 84)["vertices"]
+    return triangles.reshape(-1, 3).astype(float)
+
+
+def _geometry_arrays(
+    geometry_object: pin.GeometryObject, resolution: float | None
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Mesh of a geometry object in its file's frame, unscaled (cached).
+
+    MeshcatVisualizer puts the geometry's ``meshScale`` in the node's
+    transform, so the mesh is sent unscaled, as the file has it. A binary
+    STL file is read directly; any other mesh (COLLADA, OBJ...) comes
+    from the coal geometry Pinocchio loaded, whose vertices are scaled
+    (and brought to z-up, see :mod:`robots.collada`): they are divided by
+    the scale.
+
+    Returns:
+        ``(vertices, faces)`` from :func:`simplify_mesh`, or None when the
+        object has no triangle mesh.
+    """
+    scale = tuple(float(s) for s in np.asarray(geometry_object.meshScale))
+    key = (str(geometry_object.meshPath), scale, resolution)
+    if key in _MESH_CACHE:
+        return _MESH_CACHE[key]
+    soup = None
+    if key[0].lower().endswith(".stl"):
+        soup = _read_binary_stl(key[0])
+    if soup is not None:
+        vertices, faces = soup, np.arange(len(soup)).reshape(-1, 3)
+    else:
+        geometry = geometry_object.geometry
+        if not (hasattr(geometry, "tri_indices") and geometry.num_tris > 0):
+            return None
+        divisor = np.where(np.asarray(scale) == 0.0, 1.0, scale)
+        vertices = np.asarray(geometry.vertices(), dtype=float) / divisor
+        faces = np.array(
+            [
+                [int(t[0]), int(t[1]), int(t[2])]
+                for t in map(geometry.tri_indices, range(geometry.num_tris))
+            ]
+        )
+    result = simplify_mesh(vertices, faces, resolution)
+    _MESH_CACHE[key] = result
+    return result
+
+
+class _CompactMesh(mg.Geometry):  # type: ignore[misc]
+    """An indexed triangle mesh whose arrays may live in a shared store.
+
+    With a store (offline scenes), each array is stored once, as base64
+    under a key made of its type and SHA-1, and the command carries the
+    string ``posegen-blob:<key>`` in its place; the static page's script
+    puts the array back before the viewer reads the command (see
+    :func:`_page`). Without one (live scenes) the arrays are inline, as
+    meshcat's :class:`~meshcat.geometry.TriangularMeshGeometry` sends
+    them.
+    """
+
+    def __init__(
+        self,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        store: dict[str, str] | None,
+    ) -> None:
+        super().__init__()
+        self.vertices = np.ascontiguousarray(vertices, dtype=np.float32)
+        self.faces = np.ascontiguousarray(faces, dtype=np.uint32)
+        self.store = store
+
+    def _attribute(self, array: np.ndarray, item_size: int) -> dict[str, Any]:
+        kind = {
+            np.dtype(np.float32): ("Float32Array", 0x17),
+            np.dtype(np.uint16): ("Uint16Array", 0x13),
+            np.dtype(np.uint32): ("Uint32Array", 0x16),
+        }[array.dtype]
+        data = array.tobytes()
+        value: Any
+        if self.store is None:
+            value = umsgpack.Ext(kind[1], data)
+        else:
+            key = f"{kind[0]}-{hashlib.sha1(data).hexdigest()}"
+            if key not in self.store:
+                self.store[key] = base64.b64encode(data).decode("ascii")
+            value = _BLOB_PREFIX + key
+        return {
+            "itemSize": item_size,
+            "type": kind[0],
+            "array": value,
+            "normalized": False,
+        }
+
+    def lower(self, object_data: Any) -> dict[str, Any]:
+        """three.js BufferGeometry JSON of the mesh."""
+        faces = self.faces.reshape(-1)
+        # 16-bit indices halve the index array; the page's script builds
+        # them, meshcat's own decoder (live scenes) only knows 32 bits.
+        if self.store is not None and len(self.vertices) <= 0xFFFF:
+            faces = faces.astype(np.uint16)
+        return {
+            "uuid": self.uuid,
+            "type": "BufferGeometry",
+            "data": {
+                "attributes": {
+                    "position": self._attribute(self.vertices.reshape(-1), 3)
+                },
+                "index": self._attribute(faces, 1),
+            },
+        }
+
+
+class _RobotVisualizer(MeshcatVisualizer):  # type: ignore[misc]
+    """Pinocchio's MeshcatVisualizer sending compact, shared meshes.
+
+    Only the loading of mesh files changes (Pinocchio 3 and 4 call
+    :meth:`loadMeshFromFile` from :meth:`loadViewerGeometryObject` for
+    every geometry with a mesh file): the mesh becomes a
+    :class:`_CompactMesh` with a flat-shaded Phong material of the
+    requested colour (an STL file has one normal per triangle; flat
+    shading of the welded mesh looks the same). Primitives and node
+    placements are Pinocchio's.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        geometry_model: pin.GeometryModel,
+        *,
+        resolution: float | None,
+        store: dict[str, str] | None,
+    ) -> None:
+        super().__init__(model, None, geometry_model)
+        self._resolution = resolution
+        self._store = store
+        self._color: Sequence[float] | None = None
+
+    def loadViewerGeometryObject(  # noqa: N802 (Pinocchio's name)
+        self,
+        geometry_object: pin.GeometryObject,
+        geometry_type: pin.GeometryType,
+        color: Sequence[float] | None = None,
+    ) -> None:
+        """Load one geometry, remembering its colour for the mesh."""
+        self._color = color
+        super().loadViewerGeometryObject(geometry_object, geometry_type, color)
+
+    def loadMeshFromFile(  # noqa: N802 (Pinocchio's name)
+        self, geometry_object: pin.GeometryObject
+    ) -> Any:
+        """A compact mesh object, or Pinocchio's loader for other files."""
+        arrays = _geometry_arrays(geometry_object, self._resolution)
+        if arrays is None:
+            return super().loadMeshFromFile(geometry_object)
+        rgba = (
+            np.asarray(geometry_object.meshColor, dtype=float)
+            if self._color is None
+            else np.asarray(self._color, dtype=float)
+        )
+        material = mg.MeshPhongMaterial(
+            color=_hex_color(rgba),
+            opacity=float(rgba[3]),
+            flatShading=True,
+        )
+        return mg.Mesh(_CompactMesh(*arrays, self._store), material)
+
+
+# -- text --------------------------------------------------------------------
+
+
+class _SpriteMaterial(mg.GenericMaterial):  # type: ignore[misc]
+    _type = "SpriteMaterial"
+
+
+class _Sprite(mg.Object):  # type: ignore[misc]
+    """A three.js Sprite: a textured rectangle that always faces the camera.
+
+    Its size is in world units [m], set by the object's matrix (a sprite
+    ignores its geometry; none is sent).
+    """
+
+    _type = "Sprite"
+
+    def __init__(self, material: Any, width: float, height: float) -> None:
+        super().__init__(mg.Box([width, height, 0.0]), material)
+        self.size = (float(width), float(height))
+
+    def lower(self) -> dict[str, Any]:
+        """The Object JSON without a geometry, scaled to its size."""
+        data: dict[str, Any] = super().lower()
+        data["geometries"] = []
+        data["object"].pop("geometry")
+        data["object"]["matrix"] = (
+            np.diag([self.size[0], self.size[1], 1.0, 1.0])
+            .reshape(-1)
+            .tolist()
+        )
+        data["object"]["renderOrder"] = 10
+        return data
+
+
+def _text_sprite(
+    text: str,
+    height: float,
+    background: int = 0x282828,
+    foreground: str = "white",
+) -> _Sprite:
+    """A label: ``text`` on a rounded box, drawn over everything.
+
+    Args:
+        text: The label.
+        height: Height of the box [m]; the width follows the text.
+        background: Box colour ``0xRRGGBB`` (drawn at 85 % opacity).
+        foreground: Text colour (a Pillow colour name or ``#rrggbb``).
+
+    Returns:
+        The sprite, with a PNG texture.
+    """
+    # Pillow comes with matplotlib, a dependency of the project.
+    from PIL import Image, ImageDraw, ImageFont
+
+    font = ImageFont.load_default(size=48)
+    left, top, right, bottom = ImageDraw.Draw(
+        Image.new("RGBA", (1, 1))
+    ).textbbox((0, 0), text, font=font)
+    margin = 14
+    size = (int(right - left) + 2 * margin, int(bottom - top) + 2 * margin)
+    image = Image.new("RGBA", size, (0, 0, 0, 0))
+    draw = ImageDraw.Draw(image)
+    r, g, b = (
+        (background >> 16) & 255,
+        (background >> 8) & 255,
+        background & 255,
+    )
+    draw.rounded_rectangle(
+        (0, 0, size[0] - 1, size[1] - 1), radius=12, fill=(r, g, b, 217)
+    )
+    draw.text((margin - left, margin - top), text, font=font, fill=foreground)
+    buffer = io.BytesIO()
+    image.save(buffer, format="PNG")
+    texture = mg.ImageTexture(image=mg.PngImage(buffer.getvalue()))
+    material = _SpriteMaterial(
+        map=texture, transparent=True, depthTest=False, depthWrite=False
+    )
+    return _Sprite(material, height * size[0] / size[1], height)
 
 
 class _SetAnimationAt(SetAnimation):
@@ -873,42 +1404,6 @@ def _scale_correction(scale: npt.ArrayLike) -> np.ndarray:
     return np.diag(signs)
 
 
-def _label_mesh(text: str, height: float = LABEL_HEIGHT) -> mg.Mesh:
-    """A flat box textured with ``text`` (white on dark grey).
-
-    Its text reads on the box's +z face, left to right along +x and up
-    along +y.
-
-    Args:
-        text: The label.
-        height: Height of the box [m]; the width follows the text.
-
-    Returns:
-        The textured mesh.
-    """
-    # Pillow comes with matplotlib, a dependency of the project.
-    from PIL import Image, ImageDraw, ImageFont
-
-    font = ImageFont.load_default(size=48)
-    left, top, right, bottom = ImageDraw.Draw(
-        Image.new("RGBA", (1, 1))
-    ).textbbox((0, 0), text, font=font)
-    margin = 12
-    size = (int(right - left) + 2 * margin, int(bottom - top) + 2 * margin)
-    image = Image.new("RGBA", size, (40, 40, 40, 200))
-    ImageDraw.Draw(image).text(
-        (margin - left, margin - top), text, font=font, fill="white"
-    )
-    buffer = io.BytesIO()
-    image.save(buffer, format="PNG")
-    texture = mg.ImageTexture(image=mg.PngImage(buffer.getvalue()))
-    width = height * size[0] / size[1]
-    return mg.Mesh(
-        mg.Box([width, height, 0.002]),
-        mg.MeshBasicMaterial(map=texture, transparent=True),
-    )
-
-
 def _configurations(
     configurations: Sequence[npt.ArrayLike], robot: RobotModel
 ) -> list[np.ndarray]:
@@ -952,7 +1447,7 @@ def _robot_clips(
     keyframes: Sequence[Keyframe],
     fps: float,
 ) -> dict[Any, AnimationClip]:
-    """Position and quaternion tracks of every visual geometry node.
+    """Position and quaternion tracks of every geometry node drawn.
 
     At each keyframe the configuration is interpolated on the
     configuration manifold (:func:`pinocchio.interpolate`, which moves a
@@ -961,7 +1456,9 @@ def _robot_clips(
     :func:`_scale_correction` for mirrored meshes).
 
     Args:
-        visualizer: The visualizer that loaded the meshes (node paths).
+        visualizer: The visualizer that loaded the meshes (node paths;
+            its ``visual_model`` is the geometry drawn, visual or
+            collision).
         robot: The robot model.
         configurations: Postures :math:`q_k`, checked.
         keyframes: Timeline from :func:`sequence_keyframes`.
@@ -972,7 +1469,7 @@ def _robot_clips(
     """
     model = robot.model
     data = model.createData()
-    geometries = list(robot.visual_model.geometryObjects)
+    geometries = list(visualizer.visual_model.geometryObjects)
     corrections = [_scale_correction(g.meshScale) for g in geometries]
     # MeshcatVisualizer shifts planes and half-spaces by d n.
     shifts = [
@@ -1021,6 +1518,11 @@ class SceneViewer:
     Attributes:
         live: Whether a server process backs the scene.
         visualizer: The root :class:`meshcat.Visualizer` (``/meshcat``).
+        title: Title of the static page (its ``<title>`` and heading).
+        show_legend: Whether the static page shows the title and legend.
+        meshes: Which meshes draw the robots.
+        mesh_resolution: Cell of the mesh simplification [m], or None.
+        postures: Names of the postures and sequences drawn, in order.
     """
 
     def __init__(
@@ -1030,6 +1532,10 @@ class SceneViewer:
         live: bool = False,
         host: str = LOOPBACK,
         startup_timeout: float = SERVER_STARTUP_TIMEOUT,
+        meshes: MeshKind = "visual",
+        mesh_resolution: float | None = MESH_RESOLUTION,
+        title: str | None = None,
+        legend: bool = True,
     ) -> None:
         """Create an empty scene.
 
@@ -1040,16 +1546,44 @@ class SceneViewer:
             host: Address the live server binds to. Only loopback
                 addresses are accepted.
             startup_timeout: Seconds to wait for the server to start.
+            meshes: ``"visual"`` draws the robots' visual meshes,
+                ``"collision"`` their collision meshes (talos: 0.8 MB of
+                STL files instead of 5.1 MB; coarser, but the shape the
+                collision checks see).
+            mesh_resolution: Cell of the vertex clustering that
+                simplifies every mesh [m] (:func:`simplify_mesh`); None
+                sends the meshes as they are (welded only).
+            title: Title of the static page; defaults to "posegen
+                viewer".
+            legend: Put the title and the legend over the static page
+                (offline); False leaves the page to the scene alone.
 
         Raises:
-            InvalidInputError: A non-loopback ``host``.
+            InvalidInputError: A non-loopback ``host``, an unknown mesh
+                kind or a resolution that is not positive.
             ViewerError: The server did not start.
         """
         if not (host.startswith("127.") or host == "::1"):
             raise InvalidInputError(
                 "host", host, "the viewer only binds to loopback addresses"
             )
+        if meshes not in ("visual", "collision"):
+            raise InvalidInputError(
+                "meshes", meshes, "expected 'visual' or 'collision'"
+            )
+        if mesh_resolution is not None and not (
+            np.isfinite(mesh_resolution) and mesh_resolution > 0.0
+        ):
+            raise InvalidInputError(
+                "mesh_resolution",
+                mesh_resolution,
+                "must be positive [m] or None",
+            )
         self.live = live
+        self.meshes: MeshKind = meshes
+        self.mesh_resolution = mesh_resolution
+        self.title = title if title is not None else "posegen viewer"
+        self.show_legend = legend
         self._robots: dict[str, RobotModel] = {}
         if robot is not None:
             self._robots[robot.name] = robot
@@ -1068,6 +1602,13 @@ class SceneViewer:
         self._window = window
         self.visualizer = meshcat.Visualizer(window=window)
         self.postures: list[str] = []
+        # Mesh arrays of the static page, each once (base64 by key); the
+        # live viewer gets them inline.
+        self._store: dict[str, str] | None = None if live else {}
+        # Legend of the static page: key -> (CSS colour, swatch, text).
+        self._legend: dict[str, tuple[str, str, str]] = {}
+        # (clipped, whole) scene paths of the regions cut by the floor.
+        self._region_toggles: list[tuple[str, str]] = []
         # The clips of every sequence, sent as one animation: meshcat's
         # viewer plays only the last ``set_animation`` it received.
         self._animation = Animation()
@@ -1106,9 +1647,40 @@ class SceneViewer:
         """Process id of the live server (None offline)."""
         return None if self._server is None else self._server.pid
 
+    @property
+    def legend(self) -> list[tuple[str, str, str]]:
+        """Legend entries of what was drawn: (CSS colour, swatch, text).
+
+        The swatch is ``"fill"``, ``"line"`` or ``"outline"``. Robots come
+        first, in the order drawn, then the regions, the contacts, the CoM
+        and the environment.
+        """
+        order = ("robot:", "polygon", "polyhedron", "forces", "cones", "com")
+        rank = {
+            key: next(
+                (i for i, p in enumerate(order) if key.startswith(p)),
+                len(order),
+            )
+            for key in self._legend
+        }
+        keys = sorted(self._legend, key=rank.__getitem__)  # stable
+        return [self._legend[key] for key in keys]
+
+    @property
+    def mesh_store(self) -> Mapping[str, str]:
+        """Arrays of the meshes drawn, each once: base64 by key (offline).
+
+        Empty for a live viewer, whose meshes are sent inline.
+        """
+        return {} if self._store is None else dict(self._store)
+
     def _check_open(self) -> None:
         if self._closed:
             raise ViewerError("the viewer is closed")
+
+    def _note(self, key: str, color: int, swatch: str, text: str) -> None:
+        """Add a legend entry (the first one of each key is kept)."""
+        self._legend.setdefault(key, (_css_color(color), swatch, text))
 
     # -- content ------------------------------------------------------------
 
@@ -1132,8 +1704,8 @@ class SceneViewer:
         name: str = "posture",
         robot: RobotModel | None = None,
         color: Sequence[float] | None = None,
-    ) -> None:
-        """Draw the robot's visual meshes in configuration ``q``.
+    ) -> float:
+        """Draw the robot's meshes in configuration ``q``.
 
         Args:
             q: Configuration in Pinocchio order, shape (nq,).
@@ -1141,6 +1713,10 @@ class SceneViewer:
             robot: Model; defaults to the viewer's robot.
             color: RGBA in [0, 1] for every mesh; None keeps the URDF
                 colours.
+
+        Returns:
+            Height of the highest geometry origin of the posture [m] (in
+            the posture's frame), where a label can go above.
 
         Raises:
             InvalidInputError: ``q`` of the wrong size.
@@ -1152,7 +1728,8 @@ class SceneViewer:
             raise InvalidInputError(
                 "q", q, f"expected {model.model.nq} values for {model.name}"
             )
-        self._load_robot(q_, name, model, color)
+        visualizer = self._load_robot(q_, name, model, color)
+        return max(float(M.translation[2]) for M in visualizer.visual_data.oMg)
 
     def _load_robot(
         self,
@@ -1160,9 +1737,19 @@ class SceneViewer:
         name: str,
         robot: RobotModel,
         color: Sequence[float] | None,
-    ) -> MeshcatVisualizer:
-        """Load the visual meshes under ``<name>/robot``, placed at ``q``."""
-        visualizer = MeshcatVisualizer(robot.model, None, robot.visual_model)
+    ) -> _RobotVisualizer:
+        """Load the meshes under ``<name>/robot``, placed at ``q``."""
+        geometry = (
+            robot.visual_model
+            if self.meshes == "visual"
+            else robot.collision_model
+        )
+        visualizer = _RobotVisualizer(
+            robot.model,
+            geometry,
+            resolution=self.mesh_resolution,
+            store=self._store,
+        )
         visualizer.initViewer(viewer=self.visualizer[name])
         visualizer.loadViewerModel(
             rootNodeName="robot",
@@ -1171,15 +1758,61 @@ class SceneViewer:
         visualizer.display(q)
         return visualizer
 
+    def add_label(
+        self,
+        text: str,
+        position: npt.ArrayLike,
+        *,
+        name: str = "posture",
+        key: str = "label",
+        color: int = 0x282828,
+        height: float = ROBOT_LABEL_HEIGHT,
+    ) -> None:
+        """Draw a text label that faces the camera, over everything.
+
+        Args:
+            text: The label.
+            position: Centre of the label in the frame of ``name`` [m].
+            name: Scene path ``/meshcat/<name>/<key>``.
+            key: Sub-path of the label.
+            color: Background ``0xRRGGBB`` (white text).
+            height: Height of the label [m].
+
+        Raises:
+            InvalidInputError: Empty text or a height that is not positive.
+        """
+        self._check_open()
+        if not str(text):
+            raise InvalidInputError("text", text, "expected a non-empty text")
+        if not height > 0.0:
+            raise InvalidInputError("height", height, "must be positive [m]")
+        node = self.visualizer[name][key]
+        node.set_object(_text_sprite(str(text), height, color))
+        node.set_transform(
+            mtf.translation_matrix(
+                np.asarray(position, dtype=float).reshape(3)
+            )
+        )
+
     def add_contacts(
         self,
         contacts: Sequence[Mapping[str, Any]],
         *,
         name: str = "posture",
-        force_scale: float = FORCE_SCALE,
+        force_scale: float | None = None,
         cone_height: float = CONE_HEIGHT,
+        resultant: bool = True,
     ) -> int:
-        """Draw contact points, friction cones and force arrows.
+        r"""Draw contact points, friction cones and force arrows.
+
+        With ``resultant`` (the default) each contact surface gets one
+        cone and one arrow, at its centre of pressure :math:`\sum_j
+        (f_j \cdot n)^+ p_j / \sum_j (f_j \cdot n)^+` (the mean point
+        without forces): the resultant :math:`\sum_j f_j` of its point
+        forces, and the cone of its mean normal and smallest friction.
+        Otherwise every point gets its own. Arrows are drawn over the
+        robot (no depth test), so that the ones that go up through a leg
+        stay visible.
 
         Args:
             contacts: The ``"contacts"`` list of a posture-v1 document:
@@ -1187,52 +1820,201 @@ class SceneViewer:
                 ``"world"`` [m], ``"normal"``, ``"friction"`` and
                 optionally ``"force"`` [N].
             name: Scene path ``/meshcat/<name>/contacts``.
-            force_scale: Arrow length per newton [m/N].
-            cone_height: Height of the friction cones [m].
+            force_scale: Arrow length per newton [m/N]; None draws the
+                total contact force (the weight, in static equilibrium)
+                :data:`WEIGHT_ARROW_LENGTH` long.
+            cone_height: Height of the friction cones [m], positive.
+            resultant: One cone and arrow per surface, or per point.
 
         Returns:
             The number of contact points drawn.
 
         Raises:
-            InvalidInputError: Missing or malformed fields.
+            InvalidInputError: Missing or malformed fields, a negative
+                force scale or a cone height that is not positive.
         """
         self._check_open()
-        count = 0
-        root = self.visualizer[name]["contacts"]
+        if force_scale is not None and not (
+            np.isfinite(force_scale) and force_scale >= 0.0
+        ):
+            raise InvalidInputError(
+                "force_scale", force_scale, "must be >= 0 [m/N] or None"
+            )
+        if not cone_height > 0.0:
+            raise InvalidInputError(
+                "cone_height", cone_height, "must be positive [m]"
+            )
+        surfaces = []
         for i, contact in enumerate(contacts):
             surface = str(contact.get("surface", f"contact_{i}"))
+            points = []
             for j, point in enumerate(contact.get("points", [])):
                 where = f"contacts[{i}].points[{j}]"
                 p = _vector_field(point, "world", where)
-                n = _vector_field(point, "normal", where)
+                n = _unit(_vector_field(point, "normal", where), where)
                 mu = float(point.get("friction", np.nan))
                 if not mu > 0.0:
                     raise InvalidInputError(
                         f"{where}.friction", mu, "must be positive"
                     )
-                node = root[surface][str(j)]
-                node["point"].set_object(
-                    mg.Sphere(0.008), mg.MeshLambertMaterial(color=0x000000)
+                f = (
+                    None
+                    if point.get("force") is None
+                    else _vector_field(point, "force", where)
                 )
-                node["point"].set_transform(mtf.translation_matrix(p))
+                points.append((p, n, mu, f))
+            if points:
+                surfaces.append((surface, points))
+        forces = [f for _, pts in surfaces for *_, f in pts if f is not None]
+        total = (
+            float(np.linalg.norm(np.sum(forces, axis=0))) if forces else 0.0
+        )
+        if force_scale is None:
+            scale = WEIGHT_ARROW_LENGTH / total if total > 0.0 else 0.0
+            scale_text = (
+                f"contact forces ({WEIGHT_ARROW_LENGTH:g} m = the total, "
+                f"{total:.0f} N)"
+            )
+        else:
+            scale = float(force_scale)
+            scale_text = f"contact forces ({1e3 * scale:g} mm per N)"
+        threshold = FORCE_DRAW_THRESHOLD * max(total, 1e-9) * scale
+        root = self.visualizer[name]["contacts"]
+        count = 0
+        for surface, points in surfaces:
+            for j, (p, *_) in enumerate(points):
+                node = root[surface][str(j)]["point"]
+                node.set_object(
+                    mg.Sphere(0.01), mg.MeshLambertMaterial(color=0x000000)
+                )
+                node.set_transform(mtf.translation_matrix(p))
+                count += 1
+            if resultant:
+                groups = [(root[surface], points)]
+            else:
+                groups = [
+                    (root[surface][str(j)], [point])
+                    for j, point in enumerate(points)
+                ]
+            for node, group in groups:
+                apex, normal, mu, force = _resultant(group)
                 node["cone"].set_object(
                     _mesh(
-                        *cone_mesh(p, n, np.arctan(mu), cone_height),
+                        *cone_mesh(apex, normal, np.arctan(mu), cone_height),
                         _CONE_COLOR,
-                        opacity=0.35,
+                        opacity=0.3,
+                        depthWrite=False,
                     )
                 )
-                force = point.get("force")
-                if force is not None:
-                    f = _vector_field(point, "force", where)
-                    if np.linalg.norm(f) * force_scale > 1e-4:
-                        node["force"].set_object(
-                            _mesh(
-                                *arrow_mesh(p, force_scale * f), _FORCE_COLOR
-                            )
+                if force is not None and scale * np.linalg.norm(force) > max(
+                    threshold, 1e-4
+                ):
+                    node["force"].set_object(
+                        _mesh(
+                            *arrow_mesh(
+                                apex,
+                                scale * force,
+                                radius=0.012,
+                                head_length=0.06,
+                            ),
+                            _FORCE_COLOR,
+                            opacity=0.95,
+                            order=5,  # over the regions, under the labels
+                            depthTest=False,
                         )
-                count += 1
+                    )
+        if count:
+            self._note(
+                "cones",
+                _CONE_COLOR,
+                "fill",
+                f"friction cones (atan \u03bc, {cone_height:g} m high)",
+            )
+        if forces:
+            self._note("forces", _FORCE_COLOR, "line", scale_text)
         return count
+
+    def add_supports(
+        self,
+        contacts: Sequence[Mapping[str, Any]],
+        environment: Iterable[Any] = (),
+        *,
+        name: str = "posture",
+        color: int = ENVIRONMENT_COLOR,
+    ) -> list[str]:
+        """Draw a support patch under each contact nothing else supports.
+
+        A contact is supported when an obstacle of ``environment`` is
+        within :data:`SUPPORT_TOLERANCE` of one of its points, or has a
+        face in the contact's plane
+        (:func:`posegen.environment.supporting_obstacles`); the others (a
+        hand on a wall the scenario does not model) get the slab of
+        :func:`posegen.environment.support_patch` under their points, so
+        that the robot is not seen pushing on air.
+
+        Args:
+            contacts: The ``"contacts"`` list of a posture-v1 document.
+            environment: Its obstacle objects.
+            name: Scene path ``/meshcat/<name>/environment/<surface>_patch``.
+            color: ``0xRRGGBB``.
+
+        Returns:
+            The surfaces that got a patch.
+
+        Raises:
+            InvalidInputError: Malformed contacts or obstacles.
+        """
+        from .environment import (
+            Environment,
+            support_patch,
+            supporting_obstacles,
+        )
+
+        self._check_open()
+        world = Environment(tuple(_obstacle(item) for item in environment))
+        drawn = []
+        material = mg.MeshLambertMaterial(color=color)
+        for i, contact in enumerate(contacts):
+            surface = str(contact.get("surface", f"contact_{i}"))
+            items = contact.get("points", [])
+            if not items:
+                continue
+            P = np.vstack(
+                [
+                    _vector_field(p, "world", f"contacts[{i}].points[{j}]")
+                    for j, p in enumerate(items)
+                ]
+            )
+            normal = _unit(
+                np.mean(
+                    [
+                        _vector_field(p, "normal", f"contacts[{i}].points")
+                        for p in items
+                    ],
+                    axis=0,
+                ),
+                f"contacts[{i}].normal",
+            )
+            if len(world) and supporting_obstacles(
+                world, P, normal, SUPPORT_TOLERANCE
+            ):
+                continue
+            R = frame_from_normal(normal)
+            centre = P.mean(axis=0)
+            patch = support_patch(
+                f"{surface}_patch", pin.SE3(R, centre), (P - centre) @ R
+            )
+            node = self.visualizer[name]["environment"][patch.name]
+            self._draw_obstacle(node, patch, material)
+            drawn.append(surface)
+        if drawn:
+            self._note(
+                "environment",
+                color,
+                "fill",
+                "environment and contact supports",
+            )
+        return drawn
 
     def add_com(self, com: npt.ArrayLike, *, name: str = "posture") -> None:
         """Draw the CoM, its ground projection and the vertical between.
@@ -1261,6 +2043,7 @@ class SceneViewer:
         node["vertical"].set_object(
             _segments(np.array([c, ground]), _COM_COLOR, 1.0)
         )
+        self._note("com", _COM_COLOR, "fill", "CoM and its vertical")
 
     def add_region(
         self,
@@ -1269,11 +2052,18 @@ class SceneViewer:
         name: str = "posture",
         z_range: tuple[float, float] | None = None,
         key: str = "region",
+        clip: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
     ) -> None:
-        """Draw a CoM region: a 2D prism or a 3D polyhedron.
+        r"""Draw a CoM region: a 2D prism or a 3D polyhedron.
 
-        The inner approximation is a translucent mesh, the outer one a
-        wireframe.
+        A 2D region is drawn light, not to hide the legs: its outer
+        polygon as the wireframe of a vertical prism (top, bottom and a
+        few vertical edges) over its inner polygon filled on the floor. A
+        3D region is its inner approximation as a translucent mesh inside
+        the wireframe of its outer one; cut by ``clip``, the cut sets are
+        drawn under ``<key>`` and the whole ones under ``<key>_full``,
+        hidden (the static page's "show all of P" box and the viewer's
+        controls show them).
 
         Args:
             region: A ``robust_region/region-v1`` dict or a
@@ -1282,9 +2072,12 @@ class SceneViewer:
             z_range: Bottom and top of a 2D prism [m]; defaults to
                 ``(0, PRISM_HEIGHT)``.
             key: Sub-path, e.g. ``"region"`` or ``"static_polygon"``.
+            clip: Half-spaces ``(A, b)``, :math:`A x \le b` [m], that a 3D
+                region is cut by (see :func:`clip_halfspaces`); None draws
+                it whole.
 
         Raises:
-            InvalidInputError: Malformed region.
+            InvalidInputError: Malformed region or half-spaces.
         """
         self._check_open()
         get = (
@@ -1298,32 +2091,87 @@ class SceneViewer:
                 "region.dimension", dimension, "expected 2 or 3"
             )
         node = self.visualizer[name][key]
-        inner_vertices, inner_facets = _region_set(get("inner"), dimension)
-        outer_vertices, outer_facets = _region_set(get("outer"), dimension)
+        inner = _region_set(get("inner"), dimension)
+        outer = _region_set(get("outer"), dimension)
         if dimension == 2:
             z0, z1 = z_range if z_range is not None else (0.0, PRISM_HEIGHT)
+            footprint = _ordered(inner.vertices)
+            k = len(footprint)
             node["inner"].set_object(
-                _mesh(*prism_mesh(inner_vertices, z0, z1), _PRISM_COLOR, 0.25)
+                _mesh(
+                    np.column_stack([footprint, np.full(k, z0 + 0.004)]),
+                    _fan(np.arange(k)),
+                    _PRISM_COLOR,
+                    0.3,
+                    depthWrite=False,
+                )
             )
             node["outer"].set_object(
                 _segments(
-                    prism_edges(outer_vertices, z0, z1, PRISM_VERTICALS),
+                    prism_edges(
+                        _ordered(outer.vertices), z0, z1, PRISM_VERTICALS
+                    ),
+                    _PRISM_COLOR,
+                    opacity=0.6,
+                )
+            )
+            self._note(
+                "polygon",
+                _PRISM_COLOR,
+                "outline",
+                "static polygon (footprint, wireframe prism)",
+            )
+            return
+        clipped = False
+        if clip is not None:
+            A = np.atleast_2d(np.asarray(clip[0], dtype=float))
+            b = np.asarray(clip[1], dtype=float).reshape(-1)
+            if A.size == 0:
+                A, b = np.zeros((0, 3)), np.zeros(0)
+            if A.shape[1] != 3 or len(A) != len(b):
+                raise InvalidInputError(
+                    "clip", clip, "expected A (m, 3) and b (m,)"
+                )
+            cut_inner = _clipped(inner, A, b)
+            cut_outer = _clipped(outer, A, b)
+            clipped = cut_inner is not inner or cut_outer is not outer
+        if clipped:
+            self._draw_polyhedra(node, cut_inner, cut_outer)
+            whole = self.visualizer[name][f"{key}_full"]
+            self._draw_polyhedra(whole, inner, outer)
+            whole.set_property("visible", False)
+            self._region_toggles.append(
+                (node.path.lower(), whole.path.lower())
+            )
+        else:
+            self._draw_polyhedra(node, inner, outer)
+        self._note(
+            "polyhedron",
+            _INNER_COLOR,
+            "fill",
+            "robust polyhedron P (inner solid, outer edges)"
+            + (", above the floor" if clipped else ""),
+        )
+
+    def _draw_polyhedra(
+        self, node: Any, inner: Polyhedron | None, outer: Polyhedron | None
+    ) -> None:
+        """Inner set as a translucent mesh, outer set as edges."""
+        if inner is not None:
+            node["inner"].set_object(
+                _mesh(
+                    *polyhedron_mesh(inner.vertices, inner.facets(tol=1e-6)),
+                    _INNER_COLOR,
+                    0.45,
+                )
+            )
+        if outer is not None:
+            node["outer"].set_object(
+                _segments(
+                    polyhedron_edges(outer.vertices, outer.facets(tol=1e-6)),
                     _OUTER_COLOR,
                 )
             )
-            return
-        node["inner"].set_object(
-            _mesh(
-                *polyhedron_mesh(inner_vertices, inner_facets),
-                _INNER_COLOR,
-                0.35,
-            )
-        )
-        node["outer"].set_object(
-            _segments(
-                polyhedron_edges(outer_vertices, outer_facets), _OUTER_COLOR
-            )
-        )
 
     def add_posture(
         self,
@@ -1334,14 +2182,23 @@ class SceneViewer:
         color: Sequence[float] | None = None,
         show_region: bool = True,
         static_polygon: Any = None,
-        force_scale: float = FORCE_SCALE,
+        force_scale: float | None = None,
         cone_height: float = CONE_HEIGHT,
+        label: str | None = None,
+        supports: bool = True,
+        clip_region: bool = True,
     ) -> None:
         """Draw a whole posture-v1 document under ``/meshcat/<name>``.
 
+        The robot, a label over it, its CoM, its contacts, the document's
+        environment, a patch under every contact it does not support, its
+        region (3D: clipped above the floor and the lowest contact, the
+        whole set hidden) and the optional static polygon.
+
         Args:
             posture: ``posegen/posture-v1`` dict: ``"robot"``, ``"q"``,
-                ``"com"``, ``"contacts"`` and optionally ``"region"``.
+                ``"com"``, ``"contacts"`` and optionally ``"region"`` and
+                ``"environment"``.
             name: Scene path; hide it in the viewer's controls to toggle
                 the posture.
             offset: Translation of the whole posture in the scene [m], to
@@ -1352,8 +2209,14 @@ class SceneViewer:
             static_polygon: Optional extra 2D region (dict or Region)
                 drawn as a prism under ``<name>/static_polygon``, unless
                 the document's own region, drawn, is already 2D.
-            force_scale: Arrow length per newton [m/N].
+            force_scale: Arrow length per newton [m/N]; None scales the
+                total contact force to :data:`WEIGHT_ARROW_LENGTH`.
             cone_height: Friction cone height [m].
+            label: Text over the robot; defaults to ``name``; ``""``
+                draws none.
+            supports: Draw support patches under unsupported contacts
+                (see :meth:`add_supports`).
+            clip_region: Cut a 3D region by :func:`clip_halfspaces`.
 
         Raises:
             InvalidInputError: Missing or malformed fields.
@@ -1370,22 +2233,48 @@ class SceneViewer:
                 name, PALETTE[len(self.postures) % len(PALETTE)]
             )
         robot = self._robot(posture.get("robot"))
-        self.add_robot(posture["q"], name=name, robot=robot, color=color)
         com = _vector_field(posture, "com", "posture")
+        contacts = posture.get("contacts", [])
+        environment = posture.get("environment") or []
+        top = self.add_robot(posture["q"], name=name, robot=robot, color=color)
+        text = name if label is None else label
+        self._note(
+            f"robot:{name}",
+            _hex_color(color),
+            "fill",
+            f"{text} posture" if text else f"posture {name}",
+        )
+        if text:
+            self.add_label(
+                text,
+                [com[0], com[1], top + ROBOT_LABEL_CLEARANCE],
+                name=name,
+                color=_hex_color(_darker(color)),
+            )
         self.add_com(com, name=name)
         self.add_contacts(
-            posture.get("contacts", []),
+            contacts,
             name=name,
             force_scale=force_scale,
             cone_height=cone_height,
         )
-        environment = posture.get("environment")
         if environment:
             self.add_environment(environment, name=name)
+        if supports:
+            self.add_supports(contacts, environment, name=name)
         z_range = (0.0, float(com[2]) + 0.2)
         region = posture.get("region")
         if show_region and region is not None:
-            self.add_region(region, name=name, z_range=z_range)
+            self.add_region(
+                region,
+                name=name,
+                z_range=z_range,
+                clip=(
+                    clip_halfspaces(environment, contacts)
+                    if clip_region
+                    else None
+                ),
+            )
         region_2d = region is not None and _dimension(region) == 2
         if static_polygon is not None and not (show_region and region_2d):
             self.add_region(
@@ -1399,12 +2288,39 @@ class SceneViewer:
         )
         self.postures.append(name)
 
+    @staticmethod
+    def _draw_obstacle(node: Any, obstacle: Any, material: Any) -> None:
+        """Draw one obstacle of :mod:`posegen.environment` at ``node``."""
+        from .environment import Bar, Box, HalfSpace
+
+        if isinstance(obstacle, HalfSpace):
+            rotation = frame_from_normal(obstacle.normal)
+            centre = obstacle.point - 0.013 * obstacle.normal
+            node.set_object(mg.Box([2.0, 2.0, 0.02]), material)
+        elif isinstance(obstacle, Box):
+            rotation, centre = obstacle.rotation, obstacle.center
+            node.set_object(mg.Box(obstacle.size.tolist()), material)
+        else:
+            assert isinstance(obstacle, Bar)
+            axis = obstacle.b - obstacle.a
+            # meshcat cylinders lie along their local y axis.
+            z = frame_from_normal(axis)
+            rotation = np.column_stack([z[:, 0], z[:, 2], -z[:, 1]])
+            centre = 0.5 * (obstacle.a + obstacle.b)
+            node.set_object(
+                mg.Cylinder(obstacle.length, obstacle.radius), material
+            )
+        transform = np.eye(4)
+        transform[:3, :3] = rotation
+        transform[:3, 3] = centre
+        node.set_transform(transform)
+
     def add_environment(
         self,
-        obstacles: Sequence[Mapping[str, Any]],
+        obstacles: Iterable[Any],
         *,
         name: str = "posture",
-        color: int = 0x8B7D6B,
+        color: int = ENVIRONMENT_COLOR,
         opacity: float = 0.7,
     ) -> None:
         """Draw the obstacles a posture avoids under ``<name>/environment``.
@@ -1416,7 +2332,8 @@ class SceneViewer:
 
         Args:
             obstacles: Obstacle objects of a posture-v1 document (see
-                :func:`posegen.environment.obstacle_from_dict`).
+                :func:`posegen.environment.obstacle_from_dict`), or
+                :mod:`posegen.environment` obstacles (an ``Environment``).
             name: Posture the obstacles belong to.
             color: ``0xRRGGBB``.
             opacity: In [0, 1].
@@ -1424,42 +2341,30 @@ class SceneViewer:
         Raises:
             InvalidInputError: On a malformed obstacle.
         """
-        from .environment import Bar, Box, HalfSpace, obstacle_from_dict
+        from .environment import Bar
 
         self._check_open()
         material = mg.MeshLambertMaterial(
             color=color, opacity=opacity, transparent=opacity < 1.0
         )
+        drawn = 0
         for item in obstacles:
-            obstacle = obstacle_from_dict(item)
-            node = self.visualizer[f"{name}/environment/{obstacle.name}"]
-            if isinstance(obstacle, HalfSpace):
-                rotation = frame_from_normal(obstacle.normal)
-                centre = obstacle.point - 0.013 * obstacle.normal
-                node.set_object(mg.Box([2.0, 2.0, 0.02]), material)
-            elif isinstance(obstacle, Box):
-                rotation, centre = obstacle.rotation, obstacle.center
-                node.set_object(mg.Box(obstacle.size.tolist()), material)
-            else:
-                assert isinstance(obstacle, Bar)
-                axis = obstacle.b - obstacle.a
-                # meshcat cylinders lie along their local y axis.
-                z = frame_from_normal(axis)
-                rotation = np.column_stack([z[:, 0], z[:, 2], -z[:, 1]])
-                centre = 0.5 * (obstacle.a + obstacle.b)
-                node.set_object(
-                    mg.Cylinder(obstacle.length, obstacle.radius), material
-                )
+            obstacle = _obstacle(item)
+            root = self.visualizer[f"{name}/environment"]
+            self._draw_obstacle(root[obstacle.name], obstacle, material)
+            if isinstance(obstacle, Bar):
                 for end, point in (("a", obstacle.a), ("b", obstacle.b)):
-                    cap = self.visualizer[
-                        f"{name}/environment/{obstacle.name}_{end}"
-                    ]
+                    cap = root[f"{obstacle.name}_{end}"]
                     cap.set_object(mg.Sphere(obstacle.radius), material)
                     cap.set_transform(mtf.translation_matrix(point))
-            transform = np.eye(4)
-            transform[:3, :3] = rotation
-            transform[:3, 3] = centre
-            node.set_transform(transform)
+            drawn += 1
+        if drawn:
+            self._note(
+                "environment",
+                color,
+                "fill",
+                "environment and contact supports",
+            )
 
     def add_sequence(
         self,
@@ -1470,7 +2375,7 @@ class SceneViewer:
         color: Sequence[float] | None = None,
         labels: Sequence[str] | None = None,
         contacts: Sequence[Sequence[Mapping[str, Any]]] | None = None,
-        environment: Sequence[Mapping[str, Any]] | None = None,
+        environment: Iterable[Any] | None = None,
         offset: npt.ArrayLike = (0.0, 0.0, 0.0),
         frames_per_posture: int = FRAMES_PER_POSTURE,
         transition_frames: int = TRANSITION_FRAMES,
@@ -1478,7 +2383,7 @@ class SceneViewer:
         repetitions: int = 1,
         play: bool = True,
         label_position: npt.ArrayLike = (0.0, 0.0, 2.0),
-        force_scale: float = FORCE_SCALE,
+        force_scale: float | None = None,
         cone_height: float = CONE_HEIGHT,
     ) -> list[Keyframe]:
         r"""Animate the robot through a sequence of postures.
@@ -1493,8 +2398,7 @@ class SceneViewer:
         The keyframes store only node positions and quaternions, so that
         the page grows by about 125 bytes per mesh and keyframe (0.8 MB
         for talos' 52 meshes and five postures at the default frame
-        counts, 126 keyframes), not by a copy of the meshes (10.6 MB) per
-        posture.
+        counts, 126 keyframes), not by a copy of the meshes per posture.
 
         Each posture's contacts and label go under
         ``/meshcat/<name>/steps/<k>``, shown from the frame the posture is
@@ -1512,7 +2416,7 @@ class SceneViewer:
             color: RGBA in [0, 1] for every mesh; None keeps the URDF
                 colours.
             labels: One text per posture (e.g. ``"lift right foot"``),
-                drawn at ``label_position`` facing +x.
+                drawn at ``label_position``, facing the camera.
             contacts: Per posture, a ``"contacts"`` list of a posture-v1
                 document (see :meth:`add_contacts`).
             environment: Obstacles of a posture-v1 document, drawn once
@@ -1525,7 +2429,9 @@ class SceneViewer:
             play: Start playing when the scene loads.
             label_position: Centre of the labels in the sequence's frame
                 [m], shape (3,).
-            force_scale: Contact force arrow length per newton [m/N].
+            force_scale: Contact force arrow length per newton [m/N];
+                None scales each posture's total contact force to
+                :data:`WEIGHT_ARROW_LENGTH`.
             cone_height: Friction cone height [m].
 
         Returns:
@@ -1560,6 +2466,12 @@ class SceneViewer:
                     f"expected one per posture ({len(postures)})",
                 )
         visualizer = self._load_robot(postures[0], name, model, color)
+        self._note(
+            f"robot:{name}",
+            _hex_color(color if color is not None else PALETTE[0]),
+            "fill",
+            f"{name}: the robot through {len(postures)} postures",
+        )
         clips = _robot_clips(
             visualizer, model, postures, keyframes, float(fps)
         )
@@ -1595,7 +2507,7 @@ class SceneViewer:
         labels: Sequence[str] | None,
         contacts: Sequence[Sequence[Mapping[str, Any]]] | None,
         label_position: npt.ArrayLike,
-        force_scale: float,
+        force_scale: float | None,
         cone_height: float,
     ) -> dict[Any, AnimationClip]:
         """Draw per-posture contacts and labels; visibility clips.
@@ -1612,12 +2524,7 @@ class SceneViewer:
             for k in range(count)
         ]
         end = keyframes[-1].frame
-        placement = np.eye(4)
-        # Text on the label's +z face, turned to face +x, z up.
-        placement[:3, :3] = np.array(
-            [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
-        )
-        placement[:3, 3] = np.asarray(label_position, dtype=float).reshape(3)
+        position = np.asarray(label_position, dtype=float).reshape(3)
         clips = {}
         for k in range(count):
             step = f"{name}/steps/{k}"
@@ -1629,9 +2536,9 @@ class SceneViewer:
                     cone_height=cone_height,
                 )
             if labels is not None:
-                label = self.visualizer[step]["label"]
-                label.set_object(_label_mesh(str(labels[k])))
-                label.set_transform(placement)
+                self.add_label(
+                    str(labels[k]), position, name=step, height=LABEL_HEIGHT
+                )
             node = self.visualizer[step]
             node.set_property("visible", k == 0)
             clip = AnimationClip(fps=fps, name=f"step {k}")
@@ -1714,19 +2621,46 @@ class SceneViewer:
 
     # -- output -------------------------------------------------------------
 
+    # -- output -------------------------------------------------------------
+
     def static_html(self) -> str:
         """Self-contained HTML page of the scene (opens from a file).
 
+        Offline, the page is this module's (:func:`_page`): the scene's
+        title, a legend of what was drawn, a "show all of P" box when a
+        region was clipped, and every mesh array once. Live, it is the
+        server's (meshcat's page, inline meshes, no legend) with the
+        scene's title.
+
         Returns:
-            The page; about 11 MB per talos robot drawn, plus about 0.8 MB
-            for the animation of a 5-posture talos sequence at the default
-            frame counts.
+            The page: about 0.9 MB of viewer script plus, offline, 1.6 MB
+            of talos meshes however many talos are drawn, about 0.1 MB
+            per posture of contacts, regions and placements, and about
+            0.8 MB for the animation of a 5-posture talos sequence at the
+            default frame counts.
+
+        Raises:
+            ViewerError: The viewer is closed or the server does not
+                answer.
         """
         self._check_open()
+        if isinstance(self._window, _RecordingWindow):
+            return _page(
+                self.title,
+                self.legend if self.show_legend else None,
+                self._region_toggles,
+                _tree_commands(self._window.tree),
+                self._store or {},
+            )
         try:
-            return str(self.visualizer.static_html())
+            page = str(self.visualizer.static_html())
         except Exception as exn:  # zmq.Again on a dead server, etc.
             raise ViewerError(f"cannot export the scene: {exn}") from exn
+        return page.replace(
+            "<title>MeshCat</title>",
+            f"<title>{html_escape.escape(self.title)}</title>",
+            1,
+        )
 
     def save_html(self, path: str | Path) -> Path:
         """Write :meth:`static_html` to ``path`` (parents created).
@@ -1737,9 +2671,11 @@ class SceneViewer:
         Returns:
             The path written.
         """
+        from robust_region.files import write_text
+
         out = Path(path)
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(self.static_html(), encoding="utf-8")
+        write_text(out, self.static_html())  # atomic: a temporary, renamed
         logger.info("wrote %s (%.1f MB)", out, out.stat().st_size / 1e6)
         return out
 
@@ -1759,6 +2695,253 @@ class SceneViewer:
             raise ViewerError(f"no browser connected: {exn}") from exn
 
 
+# ---------------------------------------------------------------------------
+# Helpers of the scene's content.
+
+
+def _resultant(
+    points: Sequence[tuple[np.ndarray, np.ndarray, float, np.ndarray | None]],
+) -> tuple[np.ndarray, np.ndarray, float, np.ndarray | None]:
+    r"""Centre of pressure, normal, friction and resultant of a surface.
+
+    Args:
+        points: ``(position [m], unit normal, friction, force [N] or
+            None)`` of each point.
+
+    Returns:
+        ``(centre, normal, friction, force)``: the centre of pressure
+        :math:`\sum_j (f_j \cdot n)^+ p_j / \sum_j (f_j \cdot n)^+` (the
+        mean point when no point pushes), the normalised mean normal, the
+        smallest friction coefficient and :math:`\sum_j f_j` (None when no
+        point has a force).
+    """
+    P = np.vstack([p for p, *_ in points])
+    normal = np.mean([n for _, n, _, _ in points], axis=0)
+    normal = normal / np.linalg.norm(normal)
+    friction = min(mu for _, _, mu, _ in points)
+    forces = [f for *_, f in points if f is not None]
+    if not forces:
+        return P.mean(axis=0), normal, friction, None
+    pushes = np.array(
+        [
+            max(float(f @ normal), 0.0) if f is not None else 0.0
+            for *_, f in points
+        ]
+    )
+    centre = (
+        pushes @ P / pushes.sum() if pushes.sum() > 0.0 else P.mean(axis=0)
+    )
+    return centre, normal, friction, np.sum(forces, axis=0)
+
+
+def _ordered(vertices: np.ndarray) -> np.ndarray:
+    """Vertices of a convex polygon sorted counter-clockwise."""
+    V = np.asarray(vertices, dtype=float)
+    centre = V.mean(axis=0)
+    return V[np.argsort(np.arctan2(V[:, 1] - centre[1], V[:, 0] - centre[0]))]
+
+
+def _darker(rgba: Sequence[float], factor: float = 0.75) -> tuple[float, ...]:
+    """A darker shade of an RGBA colour, for white text on it."""
+    return tuple(factor * float(c) for c in rgba[:3]) + (1.0,)
+
+
+def _tree_commands(tree: Any) -> list[bytes]:
+    """The msgpack commands that rebuild a scene tree, in meshcat's order.
+
+    Depth-first, each node's object, then its properties, transform and
+    animation, as meshcat's server replays its tree (``get_scene``).
+    """
+    commands: list[bytes] = []
+    for node in walk(tree):
+        if node.object is not None:
+            commands.append(node.object)
+        commands.extend(node.properties)
+        if node.transform is not None:
+            commands.append(node.transform)
+        if node.animation is not None:
+            commands.append(node.animation)
+    return commands
+
+
+def _json_script(value: Any) -> str:
+    """JSON for a ``<script type="application/json">`` element."""
+    return json.dumps(value, separators=(",", ":")).replace("</", "<\\/")
+
+
+#: Script of the static page: stored arrays back into the commands, then
+#: every command in order (synchronously, unlike meshcat's page, which
+#: fetches each command from a data URL and handles it when it resolves).
+_PAGE_SCRIPT = """
+(function () {
+  var blobs = JSON.parse(
+    document.getElementById("posegen-blobs").textContent);
+  var commands = JSON.parse(
+    document.getElementById("posegen-commands").textContent);
+  var toggles = JSON.parse(
+    document.getElementById("posegen-toggles").textContent);
+  var prefix = "posegen-blob:";
+  var types = {Float32Array: Float32Array, Uint16Array: Uint16Array,
+               Uint32Array: Uint32Array};
+  var arrays = {};
+  function bytes(text) {
+    var raw = atob(text), out = new Uint8Array(raw.length);
+    for (var i = 0; i < raw.length; i++) out[i] = raw.charCodeAt(i);
+    return out;
+  }
+  function resolve(attribute) {
+    if (!attribute || typeof attribute.array !== "string" ||
+        attribute.array.indexOf(prefix) !== 0) return;
+    var key = attribute.array.slice(prefix.length);
+    if (!(key in arrays)) {
+      arrays[key] = new types[attribute.type](bytes(blobs[key]).buffer);
+    }
+    attribute.array = arrays[key];
+  }
+  var handle = viewer.handle_command.bind(viewer);
+  viewer.handle_command = function (cmd) {
+    if (cmd.type === "set_object" && cmd.object && cmd.object.geometries) {
+      cmd.object.geometries.forEach(function (geometry) {
+        var data = geometry.data;
+        if (!data) return;
+        for (var name in (data.attributes || {})) {
+          resolve(data.attributes[name]);
+        }
+        resolve(data.index);
+      });
+    }
+    handle(cmd);
+  };
+  commands.forEach(function (command) {
+    viewer.handle_command_bytearray(bytes(command));
+  });
+  var box = document.getElementById("posegen-full-region");
+  if (box) {
+    box.addEventListener("change", function () {
+      toggles.forEach(function (pair) {
+        viewer.handle_command({type: "set_property", path: pair[0],
+                               property: "visible", value: !box.checked});
+        viewer.handle_command({type: "set_property", path: pair[1],
+                               property: "visible", value: box.checked});
+      });
+    });
+  }
+})();
+"""
+
+_PAGE_STYLE = """
+body { margin: 0; }
+#meshcat-pane { width: 100vw; height: 100vh; overflow: hidden; }
+#posegen-legend {
+  position: absolute; top: 6px; left: 6px; max-width: 255px;
+  padding: 5px 8px; border-radius: 5px; z-index: 10;
+  background: rgba(255, 255, 255, 0.85); color: #111;
+  font: 11px/1.3 sans-serif;
+}
+#posegen-legend h1 { font-size: 12px; margin: 0 0 4px 0; }
+#posegen-legend ul { list-style: none; margin: 0; padding: 0; }
+#posegen-legend .swatch {
+  display: inline-block; width: 12px; height: 12px; margin-right: 6px;
+  vertical-align: -2px; border-radius: 2px;
+}
+#posegen-legend .line { height: 4px; vertical-align: 2px; }
+#posegen-legend .outline {
+  width: 8px; height: 8px; border: 2px solid; background: none;
+}
+#posegen-legend label { display: block; margin-top: 4px; }
+#posegen-legend .hint { margin-top: 3px; color: #555; font-size: 10px; }
+"""
+
+
+def _page(
+    title: str,
+    legend: Sequence[tuple[str, str, str]] | None,
+    toggles: Sequence[tuple[str, str]],
+    commands: Sequence[bytes],
+    blobs: Mapping[str, str],
+) -> str:
+    """The static page of an offline scene.
+
+    Args:
+        title: Page title and legend heading.
+        legend: (CSS colour, swatch kind, text) entries; None draws no
+            legend panel (nor the "show all of P" box).
+        toggles: (clipped, whole) scene paths switched by the "show all
+            of P" box (no box without them).
+        commands: meshcat commands (msgpack), replayed in order.
+        blobs: Stored mesh arrays (base64 by key) the commands refer to.
+
+    Returns:
+        The HTML text.
+    """
+    from meshcat.servers.zmqserver import VIEWER_ROOT
+
+    script = (Path(VIEWER_ROOT) / "main.min.js").read_text(encoding="utf-8")
+    items = []
+    for color, swatch, text in legend or ():
+        style = (
+            f"border-color: {color}"
+            if swatch == "outline"
+            else f"background: {color}"
+        )
+        items.append(
+            f'<li><span class="swatch {swatch}" style="{style}"></span>'
+            f"{html_escape.escape(text)}</li>"
+        )
+    toggle = (
+        '<label><input type="checkbox" id="posegen-full-region"> '
+        "show all of P (also under the floor)</label>"
+        if toggles
+        else ""
+    )
+    legend_html = (
+        f'<div id="posegen-legend"><h1>{html_escape.escape(title)}</h1>'
+        f"<ul>{''.join(items)}</ul>{toggle}"
+        '<div class="hint">drag: rotate, scroll: zoom; Open Controls: '
+        "hide parts</div></div>"
+        if legend is not None
+        else ""
+    )
+    encoded = [base64.b64encode(c).decode("ascii") for c in commands]
+    return (
+        "<!DOCTYPE html>\n<html>\n<head>\n<meta charset=utf-8>\n"
+        f"<title>{html_escape.escape(title)}</title>\n"
+        f"<style>{_PAGE_STYLE}</style>\n</head>\n<body>\n"
+        f'<div id="meshcat-pane"></div>\n{legend_html}\n'
+        f"<script>{script}</script>\n"
+        '<script type="application/json" id="posegen-blobs">'
+        f"{_json_script(dict(blobs))}</script>\n"
+        '<script type="application/json" id="posegen-commands">'
+        f"{_json_script(encoded)}</script>\n"
+        '<script type="application/json" id="posegen-toggles">'
+        f"{_json_script([list(t) for t in toggles])}</script>\n"
+        "<script>\nvar viewer = new MeshCat.Viewer("
+        'document.getElementById("meshcat-pane"));\n'
+        f"{_PAGE_SCRIPT}</script>\n</body>\n</html>\n"
+    )
+
+
+def _default_title(path: Path, postures: Mapping[str, Any]) -> str:
+    """``"<scene>: static and robust postures of talos"`` for a page.
+
+    The scene is the file's stem, or its folder's name for a file named
+    ``viewer.html`` or ``index.html`` (the demo writes
+    ``<scenario>/viewer.html``).
+    """
+    scene = path.stem
+    if scene in ("viewer", "index") and path.parent.name:
+        scene = path.parent.name
+    robots = {str(p.get("robot")) for p in postures.values() if p.get("robot")}
+    names = list(postures)
+    kinds = (
+        ", ".join(names[:-1]) + " and " + names[-1]
+        if len(names) > 1
+        else "".join(names)
+    )
+    robot = f" of {robots.pop()}" if len(robots) == 1 else ""
+    return f"{scene}: {kinds} posture{'s' if len(names) > 1 else ''}{robot}"
+
+
 def export_html(
     postures: Mapping[str, Mapping[str, Any]],
     path: str | Path,
@@ -1766,8 +2949,15 @@ def export_html(
     robot: RobotModel | None = None,
     spacing: float = 1.2,
     static_polygon: Any = None,
+    title: str | None = None,
+    meshes: MeshKind = "visual",
+    mesh_resolution: float | None = MESH_RESOLUTION,
 ) -> Path:
     """Write one HTML scene with several postures side by side along y.
+
+    Each posture gets its label over the robot ("static", "robust"), and
+    the page a title and a legend. With talos' visual meshes the page of
+    two postures weighs about 2.8 MB (meshcat's own export: 22 MB).
 
     Args:
         postures: Posture-v1 documents by scene name (e.g. ``"static"``
@@ -1777,11 +2967,22 @@ def export_html(
         spacing: Distance between consecutive postures along y [m].
         static_polygon: Optional 2D region drawn as a prism with every
             posture.
+        title: Page title; defaults to the scene (file stem, or folder
+            of a ``viewer.html``), the postures and the robot.
+        meshes: ``"visual"`` or ``"collision"`` meshes (see
+            :class:`SceneViewer`).
+        mesh_resolution: Mesh simplification cell [m], or None.
 
     Returns:
         The path written.
     """
-    with SceneViewer(robot) as viewer:
+    out = Path(path)
+    with SceneViewer(
+        robot,
+        meshes=meshes,
+        mesh_resolution=mesh_resolution,
+        title=title if title is not None else _default_title(out, postures),
+    ) as viewer:
         count = len(postures)
         for i, (name, posture) in enumerate(postures.items()):
             y = spacing * ((count - 1) / 2 - i)
@@ -1791,11 +2992,14 @@ def export_html(
                 offset=(0.0, y, 0.0),
                 static_polygon=static_polygon,
             )
-        viewer.set_camera(
-            position=(2.2 + 0.4 * count, -1.2 - 0.4 * count, 1.5),
-            target=(0.0, 0.0, 0.6),
-        )
-        return viewer.save_html(path)
+        # Looking at the middle of the postures from the front right,
+        # shifted so that they stand right of the legend (top left).
+        position = np.array([1.5 + 0.35 * count, -1.0 - 0.35 * count, 1.45])
+        target = np.array([0.0, 0.0, 0.8])
+        right = np.cross(target - position, [0.0, 0.0, 1.0])
+        shift = -LEGEND_SHIFT * right / np.linalg.norm(right)
+        viewer.set_camera(position=position + shift, target=target + shift)
+        return viewer.save_html(out)
 
 
 def export_sequence_html(
@@ -1810,12 +3014,15 @@ def export_sequence_html(
     transition_frames: int = TRANSITION_FRAMES,
     fps: float = ANIMATION_FPS,
     repetitions: int = 1,
+    title: str | None = None,
+    meshes: MeshKind = "visual",
+    mesh_resolution: float | None = MESH_RESOLUTION,
 ) -> Path:
     """Write one HTML page animating the robot through a posture sequence.
 
     See :meth:`SceneViewer.add_sequence`. The page is self-contained,
-    with the meshes once: 12.4 MB for talos and five postures at the
-    default frame counts, against 11.5 MB for one static posture.
+    with the meshes once: about 3.4 MB for talos and five postures at the
+    default frame counts.
 
     Args:
         configurations: Postures in Pinocchio order, each of shape (nq,).
@@ -1829,6 +3036,9 @@ def export_sequence_html(
         transition_frames: Frames of each transition (>= 1).
         fps: Frame rate [frames / s].
         repetitions: Number of times the animation plays (>= 1).
+        title: Page title; defaults to the file's stem and the robot.
+        meshes: ``"visual"`` or ``"collision"`` meshes.
+        mesh_resolution: Mesh simplification cell [m], or None.
 
     Returns:
         The path written.
@@ -1836,7 +3046,17 @@ def export_sequence_html(
     Raises:
         InvalidInputError: See :meth:`SceneViewer.add_sequence`.
     """
-    with SceneViewer(robot) as viewer:
+    out = Path(path)
+    with SceneViewer(
+        robot,
+        meshes=meshes,
+        mesh_resolution=mesh_resolution,
+        title=(
+            title
+            if title is not None
+            else f"{out.stem}: {len(configurations)} postures of {robot.name}"
+        ),
+    ) as viewer:
         viewer.add_sequence(
             configurations,
             robot=robot,
@@ -1849,4 +3069,4 @@ def export_sequence_html(
             repetitions=repetitions,
         )
         viewer.set_camera(position=(2.6, -1.6, 1.5), target=(0.0, 0.0, 0.6))
-        return viewer.save_html(path)
+        return viewer.save_html(out)

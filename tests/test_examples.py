@@ -38,6 +38,14 @@ def test_robot_postures_g1_and_romeo(tmp_path):
     assert "FAIL" not in out
 
 
+def test_talos_step_sequence_script(tmp_path):
+    """The step-climbing example end to end, with its animated viewer."""
+    out = run("talos_step_sequence.py", str(tmp_path / "seq"), cwd=tmp_path)
+    assert "viewer:" in out
+    page = tmp_path / "seq" / "talos_step_sequence.html"
+    assert page.stat().st_size > 100_000
+
+
 def test_cli_on_paper_stance(tmp_path):
     out = tmp_path / "p.json"
     subprocess.run(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import importlib.util
+import json
 import os
 import re
 import socket
@@ -24,8 +25,13 @@ pytest.importorskip("meshcat")
 
 from posegen.exceptions import InvalidInputError, ViewerError  # noqa: E402
 from posegen.visualization import (  # noqa: E402
+    COLORS,
+    CONE_HEIGHT,
+    ROBOT_LABEL_CLEARANCE,
+    WEIGHT_ARROW_LENGTH,
     SceneViewer,
     arrow_mesh,
+    clip_halfspaces,
     cone_mesh,
     export_html,
     export_sequence_html,
@@ -33,12 +39,14 @@ from posegen.visualization import (  # noqa: E402
     polyhedron_mesh,
     prism_mesh,
     sequence_keyframes,
+    simplify_mesh,
 )
 from robust_region.polyhedron import polyhedron_from_vertices  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "out"
 CHROMIUM = Path("/usr/bin/chromium")
+
+#: The size a scenario's page of the demo must not exceed [bytes].
+PAGE_BUDGET = 5_000_000
 
 
 # ---------------------------------------------------------------------------
@@ -91,6 +99,129 @@ def _posture_document(robot, forces: bool = True) -> dict:
         "contacts": contacts,
         "region": {"dimension": 2, "inner": polygon, "outer": polygon},
     }
+
+
+FLOOR = {
+    "type": "plane",
+    "name": "floor",
+    "point": [0, 0, 0],
+    "normal": [0, 0, 1],
+}
+
+
+def _tall_region(com) -> dict:
+    """A 3D region like the demo's P: a spindle from z = -1 to 1.6 m.
+
+    Its lower third is under the floor (z = 0), as the robust polyhedra
+    of the demo's scenarios are.
+    """
+    rng = np.random.default_rng(7)
+    theta = rng.uniform(0, 2 * np.pi, 80)
+    z = rng.uniform(-1.0, 1.6, 80)
+    radius = 0.15 * (1 - np.abs(z - 0.3) / 1.4)
+    points = np.column_stack(
+        [
+            com[0] + radius * np.cos(theta),
+            com[1] + radius * np.sin(theta),
+            z,
+        ]
+    )
+    points = np.vstack(
+        [points, [[com[0], com[1], -1.0], [com[0], com[1], 1.6]]]
+    )
+    outer = polyhedron_from_vertices(points)
+    inner = polyhedron_from_vertices(
+        0.9 * (outer.vertices - outer.centroid) + outer.centroid
+    )
+    return {"dimension": 3, "inner": inner, "outer": outer}
+
+
+def _hand_contact(robot) -> dict:
+    """A right-hand point contact on a wall nothing models, 1 m high."""
+    return {
+        "surface": "right_hand",
+        "points": [
+            {
+                "world": [0.5, -0.45, 1.0],
+                "normal": [1.0, 0.0, 0.0],
+                "friction": 0.5,
+                "force": [60.0, 0.0, 0.0],
+            }
+        ],
+    }
+
+
+def _demo_like_postures(robot) -> tuple[dict, dict, dict]:
+    """Static and robust documents as the demo has them, and the polygon.
+
+    Both stand on the floor with a hand on an unmodelled wall; the robust
+    one carries a 3D region P reaching under the floor.
+    """
+    static = _posture_document(robot)
+    static["contacts"].append(_hand_contact(robot))
+    static["environment"] = [FLOOR]
+    robust = json.loads(json.dumps(static))
+    robust["region"] = _tall_region(robust["com"])
+    polygon = static["region"]
+    return static, robust, polygon
+
+
+def _page_element(html: str, identifier: str):
+    """The JSON content of the page's ``<script id=identifier>``."""
+    match = re.search(
+        rf'<script type="application/json" id="{identifier}">(.*?)</script>',
+        html,
+        re.S,
+    )
+    assert match, f"no {identifier} in the page"
+    return json.loads(match.group(1))
+
+
+def _html_commands(html: str) -> list[dict]:
+    """The meshcat commands replayed by a static HTML page, in order."""
+    return [
+        umsgpack.unpackb(base64.b64decode(blob))
+        for blob in _page_element(html, "posegen-commands")
+    ]
+
+
+def _stored_array(html: str, attribute: dict) -> np.ndarray:
+    """The array a page command refers to (``posegen-blob:<key>``)."""
+    key = attribute["array"].removeprefix("posegen-blob:")
+    dtype = {
+        "Float32Array": np.float32,
+        "Uint16Array": np.uint16,
+        "Uint32Array": np.uint32,
+    }[attribute["type"]]
+    blobs = _page_element(html, "posegen-blobs")
+    return np.frombuffer(base64.b64decode(blobs[key]), dtype=dtype)
+
+
+def _objects(commands: list[dict]) -> dict[str, dict]:
+    """The last set_object of each path."""
+    return {
+        c["path"]: c["object"] for c in commands if c["type"] == "set_object"
+    }
+
+
+def _mesh_arrays(html: str, obj: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (n, 3) and faces (m, 3) of a BufferGeometry object.
+
+    Resolves stored arrays and meshcat's inline ones alike.
+    """
+    (geometry,) = obj["geometries"]
+    data = geometry["data"]
+
+    def array(attribute, dtype):
+        value = attribute["array"]
+        if isinstance(value, str):
+            return _stored_array(html, attribute)
+        raw = value.data if hasattr(value, "data") else value
+        return np.frombuffer(raw, dtype=dtype)
+
+    vertices = array(data["attributes"]["position"], np.float32).reshape(-1, 3)
+    faces = array(data["index"], np.uint32).reshape(-1, 3)
+    return vertices, faces
 
 
 @pytest.fixture(scope="module")
@@ -255,6 +386,126 @@ def test_polyhedron_mesh_and_edges_of_random_polytope(rng):
     assert len(P.vertices) - edges + len(P.facets()) == 2
 
 
+def _cube_soup() -> np.ndarray:
+    """The 12 outward triangles of the unit cube as an STL has them."""
+    V = np.array(
+        [[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float
+    )
+    hull = polyhedron_from_vertices(V)
+    _, faces = polyhedron_mesh(hull.vertices, hull.facets())
+    return hull.vertices[faces].reshape(-1, 3)
+
+
+def test_simplify_mesh_welds_an_stl_soup_without_changing_it():
+    """36 repeated corners become 8; the same 12 oriented triangles."""
+    soup = _cube_soup()
+    vertices, faces = simplify_mesh(soup, np.arange(36).reshape(-1, 3))
+    assert vertices.dtype == np.float32 and faces.dtype == np.uint32
+    assert vertices.shape == (8, 3) and faces.shape == (12, 3)
+    assert np.array_equal(vertices[faces].reshape(-1, 3), soup)
+    assert _signed_volume(vertices.astype(float), faces) == pytest.approx(1)
+
+
+def test_simplify_mesh_clusters_within_its_resolution(rng):
+    """A fine sphere loses triangles; no vertex moves by more than sqrt(3) h.
+
+    Each kept triangle's corners are cluster means of its original
+    corners, so every new vertex is within sqrt(3) h of an old one, and
+    the enclosed volume stays within 3 % of the sphere's.
+    """
+    from scipy.spatial import ConvexHull
+
+    points = rng.normal(size=(3000, 3))
+    points /= np.linalg.norm(points, axis=1)[:, None]
+    hull = ConvexHull(points)
+    faces = hull.simplices.copy()
+    # Orient outward (the hull's simplices are not oriented).
+    normals = np.cross(
+        points[faces[:, 1]] - points[faces[:, 0]],
+        points[faces[:, 2]] - points[faces[:, 0]],
+    )
+    flip = np.einsum("ij,ij->i", normals, points[faces[:, 0]]) < 0
+    faces[flip] = faces[flip][:, ::-1]
+    h = 0.1
+    vertices, simplified = simplify_mesh(points, faces, h)
+    assert len(simplified) < 0.5 * len(faces)
+    distance = np.min(
+        np.linalg.norm(vertices[:, None, :] - points[None, :, :], axis=2),
+        axis=1,
+    )
+    assert distance.max() <= np.sqrt(3) * h
+    volume = _signed_volume(vertices.astype(float), simplified)
+    assert volume == pytest.approx(_signed_volume(points, faces), rel=0.03)
+    # Every vertex is used.
+    assert np.array_equal(np.unique(simplified), np.arange(len(vertices)))
+
+
+def test_simplify_mesh_rejects_bad_input():
+    """Bad shapes, indices and resolutions raise named errors."""
+    soup = _cube_soup()
+    faces = np.arange(36).reshape(-1, 3)
+    with pytest.raises(
+        InvalidInputError, match="vertices: .*shape \\(n, 3\\)"
+    ):
+        simplify_mesh(soup[:, :2], faces)
+    with pytest.raises(InvalidInputError, match="faces: .*integers"):
+        simplify_mesh(soup, faces.astype(float))
+    with pytest.raises(InvalidInputError, match=r"faces: .*not in \[0, 36\)"):
+        simplify_mesh(soup, faces + 1)
+    with pytest.raises(InvalidInputError, match="resolution: must be pos"):
+        simplify_mesh(soup, faces, 0.0)
+
+
+def test_clip_halfspaces_keep_above_floor_and_lowest_contact():
+    """One row per plane (its free side) and one at the lowest contact."""
+    slope = {
+        "type": "plane",
+        "name": "slope",
+        "point": [0, 0, 0.1],
+        "normal": [0, 0.6, 0.8],
+    }
+    contacts = [
+        {"points": [{"world": [0, 0, 0.2]}, {"world": [0.1, 0, 0.05]}]}
+    ]
+    A, b = clip_halfspaces([FLOOR, slope], contacts)
+    assert A.shape == (3, 3) and b.shape == (3,)
+    above = np.array([[0, 0, 0.5], [0.2, 0.3, 0.3]])
+    below = np.array([[0, 0, -0.1], [0, -1.0, 0.5], [0, 0, 0.04]])
+    assert np.all(above @ A.T <= b)
+    assert np.all(np.any(below @ A.T > b, axis=1))
+    empty_A, empty_b = clip_halfspaces()
+    assert empty_A.shape == (0, 3) and empty_b.shape == (0,)
+    with pytest.raises(InvalidInputError, match="normal"):
+        clip_halfspaces([{**FLOOR, "normal": [0, 0, 0]}])
+
+
+def test_compact_mesh_inline_for_live_and_stored_offline():
+    """Live scenes get meshcat's inline arrays; offline ones one key each."""
+    from posegen.visualization import _CompactMesh
+
+    vertices = np.arange(12, dtype=np.float32).reshape(4, 3)
+    faces = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32)
+    inline = _CompactMesh(vertices, faces, None).lower({})
+    position = inline["data"]["attributes"]["position"]
+    assert position["type"] == "Float32Array" and position["itemSize"] == 3
+    assert isinstance(position["array"], umsgpack.Ext)
+    assert position["array"].type == 0x17
+    assert position["array"].data == vertices.tobytes()
+    assert inline["data"]["index"]["array"].type == 0x16  # Uint32Array
+    store: dict[str, str] = {}
+    first = _CompactMesh(vertices, faces, store).lower({})
+    second = _CompactMesh(vertices.copy(), faces.copy(), store).lower({})
+    assert len(store) == 2  # the positions and the indices, once
+    for lowered in (first, second):
+        index = lowered["data"]["index"]
+        assert index["type"] == "Uint16Array"
+        key = index["array"].removeprefix("posegen-blob:")
+        assert (
+            base64.b64decode(store[key]) == faces.astype(np.uint16).tobytes()
+        )
+    assert first["uuid"] != second["uuid"]
+
+
 # ---------------------------------------------------------------------------
 # Offline scenes.
 
@@ -274,6 +525,318 @@ def test_scene_rejects_bad_input(talos):
             viewer.add_contacts(document["contacts"])
     with pytest.raises(ViewerError, match="the viewer is closed"):
         viewer.static_html()
+
+
+@pytest.fixture(scope="module")
+def demo_page(talos, tmp_path_factory):
+    """The demo's page of a scenario: S and R, P, polygon, hand patch."""
+    static, robust, polygon = _demo_like_postures(talos)
+    path = tmp_path_factory.mktemp("demo") / "talos_feet_hand" / "viewer.html"
+    export_html(
+        {"static": static, "robust": robust},
+        path,
+        robot=talos,
+        static_polygon=polygon,
+    )
+    return path, path.read_text()
+
+
+def test_demo_page_is_within_budget_with_each_mesh_once(talos, demo_page):
+    """<= 5 MB; both robots' nodes refer to one stored copy of each mesh.
+
+    Every stored array is referred to by both robots (the same model), and
+    the page is smaller than twice a one-robot page's mesh store.
+    """
+    path, html = demo_page
+    assert path.stat().st_size <= PAGE_BUDGET, path.stat().st_size
+    commands = _html_commands(html)
+    blobs = _page_element(html, "posegen-blobs")
+    references: dict[str, set[str]] = {key: set() for key in blobs}
+    meshes = 0
+    for c in commands:
+        if c["type"] != "set_object" or "/robot/visuals/" not in c["path"]:
+            continue
+        for geometry in c["object"]["geometries"]:
+            data = geometry.get("data", {})
+            for attribute in [*data.get("attributes", {}).values()]:
+                key = attribute["array"].removeprefix("posegen-blob:")
+                references[key].add(c["path"].split("/")[2])
+                meshes += 1
+            if "index" in data:
+                key = data["index"]["array"].removeprefix("posegen-blob:")
+                references[key].add(c["path"].split("/")[2])
+    files = {
+        g.meshPath
+        for g in talos.visual_model.geometryObjects
+        if g.meshPath.lower().endswith(".stl")
+    }
+    assert meshes == 2 * sum(
+        g.meshPath.lower().endswith(".stl")
+        for g in talos.visual_model.geometryObjects
+    )
+    assert len(blobs) == 2 * len(files)  # positions and indices, once
+    assert all(users == {"static", "robust"} for users in references.values())
+    stored = sum(len(b) for b in blobs.values())
+    assert stored > 0.5 * path.stat().st_size  # the meshes, not duplicated
+
+
+def test_stored_mesh_is_the_stl_file(talos, tmp_path):
+    """Without simplification a node's triangles are its file's, exactly."""
+    from posegen.visualization import _read_binary_stl
+
+    with SceneViewer(talos, mesh_resolution=None) as viewer:
+        viewer.add_robot(talos.postures["half_sitting"], name="static")
+        html = viewer.static_html()
+    objects = _objects(_html_commands(html))
+    geometry = next(
+        g
+        for g in talos.visual_model.geometryObjects
+        if g.meshPath.lower().endswith(".stl")
+    )
+    vertices, faces = _mesh_arrays(
+        html, objects[f"/meshcat/static/robot/visuals/{geometry.name}"]
+    )
+    soup = _read_binary_stl(geometry.meshPath)
+    assert np.array_equal(
+        vertices[faces].reshape(-1, 3), soup.astype(np.float32)
+    )
+    material = objects[f"/meshcat/static/robot/visuals/{geometry.name}"][
+        "materials"
+    ][0]
+    assert material["flatShading"] is True
+    assert material["color"] == 0xFFFFFF or isinstance(material["color"], int)
+
+
+def test_collision_meshes_are_lighter(talos):
+    """meshes="collision" draws the collision geometry, a smaller page."""
+    sizes = {}
+    for kind in ("visual", "collision"):
+        with SceneViewer(talos, meshes=kind) as viewer:
+            viewer.add_robot(talos.postures["half_sitting"], name="r")
+            html = viewer.static_html()
+        sizes[kind] = len(html)
+        paths = {
+            c["path"].rsplit("/", 1)[1]
+            for c in _html_commands(html)
+            if c["type"] == "set_object" and "/robot/visuals/" in c["path"]
+        }
+        model = (
+            talos.visual_model if kind == "visual" else talos.collision_model
+        )
+        assert paths == {g.name for g in model.geometryObjects}
+    assert sizes["collision"] < 0.7 * sizes["visual"]
+    with pytest.raises(InvalidInputError, match="meshes: expected 'visual'"):
+        SceneViewer(talos, meshes="hull")
+    with pytest.raises(InvalidInputError, match="mesh_resolution: must be"):
+        SceneViewer(talos, mesh_resolution=-1e-3)
+
+
+def test_demo_page_title_legend_and_labels(demo_page):
+    """The scenario names the page; the legend says what each colour is."""
+    _, html = demo_page
+    title = "talos_feet_hand: static and robust postures of talos"
+    assert f"<title>{title}</title>" in html
+    assert "<title>MeshCat</title>" not in html
+    legend = re.search(
+        r'<div id="posegen-legend">(.*?)</div></div>', html, re.S
+    )
+    assert legend, "no legend"
+    text = re.sub(r"<[^>]+>", "|", legend.group(1))
+    for words in (
+        "static posture",
+        "robust posture",
+        "static polygon",
+        "robust polyhedron P",
+        "contact forces",
+        "friction cones",
+        "environment",
+        "show all of P",
+    ):
+        assert words in text, words
+    # The legend's swatches have the robots' colours.
+    for name in ("static", "robust"):
+        r, g, b = (round(255 * c) for c in COLORS[name][:3])
+        assert f"background: #{r:02x}{g:02x}{b:02x}" in legend.group(1)
+    objects = _objects(_html_commands(html))
+    for name in ("static", "robust"):
+        label = objects[f"/meshcat/{name}/label"]
+        assert label["object"]["type"] == "Sprite"
+        assert label["materials"][0]["depthTest"] is False
+
+
+def test_labels_float_over_the_robots(talos):
+    """Each label sits above its robot's highest geometry origin."""
+    document = _posture_document(talos)
+    with SceneViewer(talos) as viewer:
+        viewer.add_posture(document, name="static", offset=(0, 0.6, 0))
+        viewer.add_posture(
+            document, name="robust", label="R", offset=(0, -0.6, 0)
+        )
+        commands = _html_commands(viewer.static_html())
+    transforms = {
+        c["path"]: np.asarray(c["matrix"]).reshape(4, 4).T
+        for c in commands
+        if c["type"] == "set_transform"
+    }
+    data = talos.model.createData()
+    geometry_data = pin.GeometryData(talos.visual_model)
+    pin.updateGeometryPlacements(
+        talos.model,
+        data,
+        talos.visual_model,
+        geometry_data,
+        talos.postures["half_sitting"],
+    )
+    top = max(M.translation[2] for M in geometry_data.oMg)
+    for name in ("static", "robust"):
+        position = transforms[f"/meshcat/{name}/label"][:3, 3]
+        assert position[2] == pytest.approx(top + ROBOT_LABEL_CLEARANCE)
+        assert position[:2] == pytest.approx(document["com"][:2])
+    sprites = _objects(commands)
+    assert sprites["/meshcat/robust/label"]["object"]["type"] == "Sprite"
+    with SceneViewer(talos) as viewer:
+        with pytest.raises(InvalidInputError, match="text: expected a non"):
+            viewer.add_label("", [0, 0, 0])
+
+
+def test_region_is_clipped_above_the_floor_with_a_hidden_whole(demo_page):
+    """P's drawn inner set is above z = 0; the whole P is there, hidden.
+
+    The page's "show all of P" box switches the two (its pairs are in the
+    page), and the inner set drawn hidden is the whole spindle, down to
+    z = -1 m.
+    """
+    _, html = demo_page
+    commands = _html_commands(html)
+    objects = _objects(commands)
+    cut, _ = _mesh_arrays(html, objects["/meshcat/robust/region/inner"])
+    whole, _ = _mesh_arrays(html, objects["/meshcat/robust/region_full/inner"])
+    assert cut[:, 2].min() >= -1e-6
+    assert cut[:, 2].max() == pytest.approx(whole[:, 2].max(), abs=1e-3)
+    assert whole[:, 2].min() < -0.8
+    hidden = [
+        c
+        for c in commands
+        if c["type"] == "set_property"
+        and c["path"] == "/meshcat/robust/region_full"
+    ]
+    assert hidden and hidden[-1]["property"] == "visible"
+    assert hidden[-1]["value"] is False
+    assert _page_element(html, "posegen-toggles") == [
+        ["/meshcat/robust/region", "/meshcat/robust/region_full"]
+    ]
+    assert 'id="posegen-full-region"' in html
+    # The static polygon is a light wireframe prism over its footprint.
+    prism = objects["/meshcat/static/region/outer"]
+    assert prism["object"]["type"] == "LineSegments"
+    assert prism["materials"][0]["opacity"] < 1.0
+
+
+def test_region_above_the_floor_is_not_cut(talos):
+    """A region entirely above the floor is drawn once, with no toggle."""
+    document = _posture_document(talos)
+    region = _tall_region(document["com"])
+    lifted = {
+        "dimension": 3,
+        **{
+            key: polyhedron_from_vertices(region[key].vertices + [0, 0, 1.1])
+            for key in ("inner", "outer")
+        },
+    }
+    document["region"] = lifted
+    document["environment"] = [FLOOR]
+    with SceneViewer(talos) as viewer:
+        viewer.add_posture(document, name="robust")
+        html = viewer.static_html()
+    objects = _objects(_html_commands(html))
+    assert "/meshcat/robust/region/inner" in objects
+    assert "/meshcat/robust/region_full/inner" not in objects
+    assert _page_element(html, "posegen-toggles") == []
+    assert 'id="posegen-full-region"' not in html
+
+
+def test_forces_scale_with_the_weight_and_cones_have_a_fixed_height(talos):
+    """Each surface's arrow is 0.8 m x its share of the total force.
+
+    The two feet carry half of the weight each (0.4 m arrows, from the
+    centre of pressure along the resultant); their cones are CONE_HEIGHT
+    high along the normal with the half-angle atan(mu).
+    """
+    document = _posture_document(talos)
+    with SceneViewer(talos) as viewer:
+        count = viewer.add_contacts(document["contacts"], name="static")
+        html = viewer.static_html()
+    assert count == 8
+    objects = _objects(_html_commands(html))
+    for contact in document["contacts"]:
+        root = f"/meshcat/static/contacts/{contact['surface']}"
+        points = np.array([p["world"] for p in contact["points"]])
+        normal = np.asarray(contact["points"][0]["normal"])
+        arrow, _ = _mesh_arrays(html, objects[f"{root}/force"])
+        along = (arrow - points.mean(axis=0)) @ normal
+        assert along.max() == pytest.approx(WEIGHT_ARROW_LENGTH / 2, rel=1e-4)
+        assert along.min() == pytest.approx(0.0, abs=1e-4)
+        cone, _ = _mesh_arrays(html, objects[f"{root}/cone"])
+        apex = cone[0]
+        assert apex == pytest.approx(points.mean(axis=0), abs=1e-6)
+        height = (cone[1:] - apex) @ normal
+        assert height == pytest.approx(
+            np.full(len(height), CONE_HEIGHT), rel=1e-5
+        )
+        radius = np.linalg.norm(
+            (cone[1:] - apex) - np.outer(height, normal), axis=1
+        )
+        assert radius == pytest.approx(
+            np.full(len(radius), 0.7 * CONE_HEIGHT), rel=1e-4
+        )
+        assert objects[f"{root}/force"]["materials"][0]["depthTest"] is False
+        assert objects[f"{root}/force"]["object"]["renderOrder"] > 0
+    with SceneViewer(talos) as viewer:
+        viewer.add_contacts(
+            document["contacts"], name="static", force_scale=1e-3
+        )
+        viewer.add_contacts(
+            document["contacts"], name="per_point", resultant=False
+        )
+        html = viewer.static_html()
+    objects = _objects(_html_commands(html))
+    arrow, _ = _mesh_arrays(
+        html, objects["/meshcat/static/contacts/left_foot/force"]
+    )
+    weight = 8 * np.linalg.norm(document["contacts"][0]["points"][0]["force"])
+    assert np.ptp(arrow[:, 2]) == pytest.approx(1e-3 * weight / 2, rel=1e-3)
+    assert "/meshcat/per_point/contacts/left_foot/3/force" in objects
+    with SceneViewer(talos) as viewer:
+        with pytest.raises(InvalidInputError, match="force_scale: must be"):
+            viewer.add_contacts(document["contacts"], force_scale=-1.0)
+        with pytest.raises(InvalidInputError, match="cone_height: must be"):
+            viewer.add_contacts(document["contacts"], cone_height=0.0)
+
+
+def test_unsupported_contacts_get_a_patch(talos):
+    """The hand on an unmodelled wall gets a slab; feet on the floor none."""
+    static, _, _ = _demo_like_postures(talos)
+    with SceneViewer(talos) as viewer:
+        drawn = viewer.add_supports(static["contacts"], static["environment"])
+        assert drawn == ["right_hand"]
+        assert viewer.add_supports(static["contacts"][:2], [FLOOR]) == []
+        assert viewer.add_supports(static["contacts"][:2]) == [
+            "left_foot",
+            "right_foot",
+        ]
+        tree = viewer.visualizer.window.tree
+        commands = _html_commands(viewer.static_html())
+    node = tree["meshcat"]["posture"]["environment"]
+    assert node["right_hand_patch"].object is not None
+    transforms = {
+        c["path"]: np.asarray(c["matrix"]).reshape(4, 4).T
+        for c in commands
+        if c["type"] == "set_transform"
+    }
+    matrix = transforms["/meshcat/posture/environment/right_hand_patch"]
+    # The slab is behind the hand (-x of the contact normal), facing it.
+    assert matrix[:3, 3] == pytest.approx([0.5 - 0.015, -0.45, 1.0])
+    assert matrix[:3, 2] == pytest.approx([1.0, 0.0, 0.0])
 
 
 def _screenshot(html: Path, png: Path) -> subprocess.Popen:
@@ -300,53 +863,225 @@ def _screenshot(html: Path, png: Path) -> subprocess.Popen:
     )
 
 
-def test_exported_html_renders_robot_in_chromium(talos):
-    """The HTML export shows the robot in headless Chromium, offline.
+def _project(
+    points: np.ndarray,
+    position: np.ndarray,
+    target: np.ndarray,
+    size: tuple[int, int] = (800, 600),
+    fov: float = 75.0,
+) -> np.ndarray:
+    """Pixels (column, row) of world points in meshcat's default camera.
 
-    Criterion: the same scene is rendered with and without the robot; at
-    least 2% of the pixels of the centre of the image must change.
+    The camera is at ``position`` looking at ``target`` with z up (see
+    :meth:`SceneViewer.set_camera`), with meshcat's vertical field of
+    view of 75 degrees over a ``size`` = (width, height) window.
+    """
+    forward = target - position
+    forward = forward / np.linalg.norm(forward)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right = right / np.linalg.norm(right)
+    up = np.cross(right, forward)
+    relative = np.atleast_2d(points) - position
+    depth = relative @ forward
+    scale = np.tan(np.radians(fov) / 2)
+    width, height = size
+    x = (relative @ right) / (depth * scale * width / height)
+    y = (relative @ up) / (depth * scale)
+    return np.column_stack([(x + 1) / 2 * width, (1 - y) / 2 * height])
+
+
+def _is_brown(rgb: np.ndarray) -> np.ndarray:
+    """The environment's colour 0x8B7D6B, shaded: r > g > b, warm."""
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    return (r - b > 0.06) & (r >= g - 0.01) & (g >= b - 0.01)
+
+
+def test_exported_html_renders_scene_in_chromium(talos, tmp_path):
+    """The page shows the robot, the table, the label and the legend.
+
+    Pages rendered in headless Chromium, offline: the posture with a
+    table beside it and its "static" label ("scene"), the posture alone
+    without a label ("bare"), and its contacts and region without the
+    robot ("empty"). Criteria, at the pixels the camera projects each
+    object to:
+
+    * robot: at least 2 % of the centre pixels differ between "bare" and
+      "empty";
+    * table: the centre of its top face is the environment's brown in
+      "scene" and not in "bare";
+    * label: the label's box holds white text pixels and the darkened
+      robot colour behind them in "scene", neither in "bare";
+    * legend: the top-left panel is light and holds the static robot's
+      swatch colour.
     """
     if not CHROMIUM.exists():
         pytest.skip(
             f"{CHROMIUM} not found: install it with "
             "`apt-get update && apt-get install -y chromium`"
         )
-    OUT.mkdir(exist_ok=True)
-    document = _posture_document(talos)
-    with_robot = export_html(
-        {"static": document}, OUT / "test_viewer.html", robot=talos
-    )
-    html = with_robot.read_text()
-    assert "<script" in html and "http://" not in html[-200000:]
-    empty = OUT / "test_viewer_empty.html"
-    with SceneViewer(talos) as viewer:
-        viewer.add_com(document["com"], name="static")
-        viewer.add_contacts(document["contacts"], name="static")
-        viewer.add_region(document["region"], name="static", z_range=(0, 1))
-        viewer.set_camera(position=(4.0, 0.0, 1.5), target=(0.0, 0.0, 0.7))
-        viewer.save_html(empty)
-    shots = {
-        "robot": OUT / "test_viewer.png",
-        "empty": OUT / "test_viewer_empty.png",
-    }
-    for png in shots.values():
-        png.unlink(missing_ok=True)
-    jobs = [
-        _screenshot(with_robot, shots["robot"]),
-        _screenshot(empty, shots["empty"]),
-    ]
-    for job in jobs:
-        assert job.wait(timeout=60) == 0
     import matplotlib.image
 
-    robot, background = (
-        matplotlib.image.imread(shots[k])[..., :3] for k in ("robot", "empty")
-    )
-    assert robot.shape == background.shape == (600, 800, 3)
+    document = _posture_document(talos)
+    table = {
+        "type": "box",
+        "name": "table",
+        "center": [0.5, 0.8, 0.35],
+        "rpy": [0, 0, 0],
+        "size": [0.5, 0.5, 0.7],
+    }
+    camera = {
+        "position": np.array([3.0, -2.0, 1.6]),
+        "target": np.array([0.0, 0.0, 0.7]),
+    }
+    scene = dict(document, environment=[table])
+    pages = {}
+    with SceneViewer(talos, title="scene") as viewer:
+        top = viewer.add_robot(document["q"], name="static")
+    for key, draw in (
+        ("scene", lambda v: v.add_posture(scene, name="static")),
+        ("bare", lambda v: v.add_posture(document, name="static", label="")),
+        (
+            "empty",
+            lambda v: [
+                v.add_com(document["com"], name="static"),
+                v.add_contacts(document["contacts"], name="static"),
+                v.add_region(document["region"], name="static"),
+            ],
+        ),
+    ):
+        with SceneViewer(talos, title=key) as viewer:
+            draw(viewer)
+            viewer.set_camera(**camera)
+            pages[key] = viewer.save_html(tmp_path / f"{key}.html")
+    html = pages["scene"].read_text()
+    assert "<script" in html and "http://" not in html[-200000:]
+    shots = {key: tmp_path / f"{key}.png" for key in pages}
+    jobs = [_screenshot(pages[key], shots[key]) for key in pages]
+    for job in jobs:
+        assert job.wait(timeout=120) == 0
+    images = {
+        key: matplotlib.image.imread(png)[..., :3]
+        for key, png in shots.items()
+    }
+    assert all(image.shape == (600, 800, 3) for image in images.values())
+
+    # The robot.
     centre = (slice(100, 500), slice(250, 550))
-    changed = np.abs(robot[centre] - background[centre]).max(axis=2) > 0.1
+    changed = (
+        np.abs(images["bare"][centre] - images["empty"][centre]).max(axis=2)
+        > 0.1
+    )
     assert changed.mean() > 0.02, f"only {changed.mean():.2%} changed"
-    assert robot[centre].std() > 0.05
+    assert images["bare"][centre].std() > 0.05
+
+    # The table: the centre of its top face, a 7 x 7 pixel window.
+    ((column, row),) = _project(np.array([0.5, 0.8, 0.7]), **camera).round()
+    column, row = int(column), int(row)
+    assert 320 < column < 780 and 250 < row < 580  # clear of the legend
+    window = (slice(row - 3, row + 4), slice(column - 3, column + 4))
+    assert _is_brown(images["scene"][window]).mean() > 0.9
+    assert _is_brown(images["bare"][window]).mean() < 0.1
+
+    # The label: white text on the darkened robot colour.
+    label = np.array([*document["com"][:2], top + ROBOT_LABEL_CLEARANCE])
+    (lc, lr), (_, lr_top) = _project(
+        np.vstack([label, label + [0, 0, 0.08]]), **camera
+    )
+    half = max(int(lr - lr_top), 4)
+    box = (
+        slice(int(lr) - half, int(lr) + half),
+        slice(int(lc) - 3 * half, int(lc) + 3 * half),
+    )
+    dark = np.array(COLORS["static"][:3]) * 0.75
+
+    def shares(image: np.ndarray) -> tuple[float, float]:
+        pixels = image[box].reshape(-1, 3)
+        white = (pixels.min(axis=1) > 0.85).mean()
+        background = (np.abs(pixels - dark).max(axis=1) < 0.1).mean()
+        return float(white), float(background)
+
+    white, background = shares(images["scene"])
+    assert white > 0.01 and background > 0.2, (white, background)
+    white, background = shares(images["bare"])
+    assert white < 0.002 and background < 0.01, (white, background)
+
+    # The legend: a light panel, top left, with the static swatch.
+    panel = images["scene"][10:120, 10:200].reshape(-1, 3)
+    assert (panel.min(axis=1) > 0.85).mean() > 0.6
+    swatch = np.abs(panel - np.array(COLORS["static"][:3])).max(axis=1) < 0.06
+    assert swatch.sum() >= 50
+
+
+@pytest.mark.slow
+def test_full_region_box_shows_the_whole_region_in_chromium(
+    demo_page, tmp_path
+):
+    """Ticking "show all of P" draws the part of P under the floor.
+
+    The demo page is rendered as written and with its box clicked by a
+    script: the pixels under the floor where the whole P reaches (z down
+    to -1 m) change, and the rest of the page hardly does.
+    """
+    if not CHROMIUM.exists():
+        pytest.skip(
+            f"{CHROMIUM} not found: install it with "
+            "`apt-get update && apt-get install -y chromium`"
+        )
+    import matplotlib.image
+
+    path, html = demo_page
+    clicked = tmp_path / "clicked.html"
+    clicked.write_text(
+        html.replace(
+            "</body>",
+            "<script>document.getElementById('posegen-full-region')"
+            ".click();</script></body>",
+        )
+    )
+    shots = {
+        "as_written": tmp_path / "page.png",
+        "clicked": tmp_path / "c.png",
+    }
+    jobs = [
+        _screenshot(path, shots["as_written"]),
+        _screenshot(clicked, shots["clicked"]),
+    ]
+    for job in jobs:
+        assert job.wait(timeout=120) == 0
+    images = {k: matplotlib.image.imread(v)[..., :3] for k, v in shots.items()}
+    difference = np.abs(images["clicked"] - images["as_written"]).max(axis=2)
+    # Seen through the translucent floor, the lower part of P is faint.
+    changed = difference > 0.02
+    assert changed.mean() > 0.002, f"{changed.mean():.3%} changed"
+    # The change is P's lower part, under the robots' feet (the lower
+    # part of the image), not the part above the floor.
+    rows, _ = np.nonzero(changed)
+    assert np.median(rows) > 350, np.median(rows)
+
+
+def test_live_viewer_sends_meshes_inline(talos):
+    """A live scene gets the meshes inline (no store) and its title."""
+    with SceneViewer(talos, live=True, title="live <test>") as viewer:
+        viewer.add_robot(talos.postures["half_sitting"], name="static")
+        assert viewer.mesh_store == {}
+        html = viewer.static_html()
+    assert "<title>live &lt;test&gt;</title>" in html
+    blobs = re.findall(r"base64,([A-Za-z0-9+/=]+)\"", html)
+    commands = [umsgpack.unpackb(base64.b64decode(blob)) for blob in blobs]
+    meshes = [
+        c
+        for c in commands
+        if c["type"] == "set_object" and "/robot/visuals/" in c["path"]
+    ]
+    assert len(meshes) == len(talos.visual_model.geometryObjects)
+    stl = next(
+        c
+        for c in meshes
+        if c["object"]["geometries"][0]["type"] == "BufferGeometry"
+    )
+    vertices, faces = _mesh_arrays(html, stl["object"])
+    assert len(vertices) > 100 and faces.max() < len(vertices)
+    assert "posegen-blob:" not in html
 
 
 # ---------------------------------------------------------------------------
@@ -459,6 +1194,26 @@ def test_environment_is_drawn(talos):
         matrix = np.asarray(transform, dtype=float).reshape(4, 4).T
         assert matrix[:3, 3] == pytest.approx([0.6, 0, 0.4])
         assert np.arctan2(matrix[1, 0], matrix[0, 0]) == pytest.approx(0.2)
+        # An Environment of obstacle objects draws the same nodes.
+        from posegen.environment import environment_from_list
+
+        viewer.add_environment(
+            environment_from_list(document["environment"]), name="objects"
+        )
+        objects = tree["meshcat"]["objects"]["environment"]
+        for name in ("floor", "table", "rail", "rail_a", "rail_b"):
+            ours, theirs = (
+                umsgpack.unpackb(n[name].object)["object"]
+                for n in (objects, node)
+            )
+            assert (
+                ours["geometries"][0]["type"]
+                == theirs["geometries"][0]["type"]
+            )
+            assert (
+                umsgpack.unpackb(objects[name].transform)["matrix"]
+                == umsgpack.unpackb(node[name].transform)["matrix"]
+            )
     with SceneViewer(talos) as viewer:
         with pytest.raises(InvalidInputError, match="size"):
             viewer.add_environment(
@@ -505,12 +1260,6 @@ def _sequence(robot, rng, count: int = 5) -> list[np.ndarray]:
         q[3:7] = pin.Quaternion(yaw @ pin.Quaternion(q[3:7]).matrix()).coeffs()
         configurations.append(q)
     return configurations
-
-
-def _html_commands(html: str) -> list[dict]:
-    """The meshcat commands replayed by a static HTML page, in order."""
-    blobs = re.findall(r"base64,([A-Za-z0-9+/=]+)\"", html)
-    return [umsgpack.unpackb(base64.b64decode(blob)) for blob in blobs]
 
 
 def _threejs_decompose(matrix: np.ndarray):
@@ -814,7 +1563,7 @@ def test_animated_sequence_renders_its_postures_in_chromium(talos, tmp_path):
             ),
         ),
     ):
-        with SceneViewer(talos) as viewer:
+        with SceneViewer(talos, legend=False) as viewer:
             draw(viewer)
             viewer.set_camera(**camera)
             pages[key] = viewer.save_html(tmp_path / f"{key}.html")
