@@ -5,12 +5,12 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint paper bench clean chromium wheel
+.PHONY: demo test lint paper bench clean chromium wheel docs
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[all,test,dev]'
+	$(BIN)/python -m pip install --quiet -e '.[all,test,dev,docs]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -40,6 +40,10 @@ paper: $(STAMP)
 wheel: $(STAMP)
 	$(BIN)/python -m pip wheel --quiet --no-deps --wheel-dir dist .
 	rm -rf build
+
+# The documentation site (Sphinx, warnings are errors) in docs/_build/html.
+docs: $(STAMP)
+	$(BIN)/python -m sphinx -W --keep-going -q -b html docs docs/_build/html
 
 clean:
 	rm -rf $(VENV) out build dist

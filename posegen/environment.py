@@ -33,8 +33,9 @@ contacts it is built from.
 Distances of robot capsules to obstacles are exact: for a half-space, the
 signed heights of the capsule's end points minus its radius; for boxes
 and bars, a separating plane (see :mod:`posegen.problem`). This module is
-numeric only: :meth:`Obstacle.coal_geometry` gives the exact shape to
-verify postures with coal.
+numeric only: the ``coal_geometry()`` method of each obstacle (e.g.
+:meth:`Box.coal_geometry`) gives the exact shape to verify postures with
+coal.
 """
 
 from __future__ import annotations

@@ -793,10 +793,11 @@ class PostureProblem:
     ) -> PostureProblem:
         """The same problem with more pairs constrained.
 
+        Pairs already constrained are ignored.
+
         Args:
             collision_pairs: Body index pairs to add.
             environment_pairs: ``(body, obstacle)`` pairs to add.
-            Pairs already constrained are ignored.
 
         Returns:
             ``self`` if nothing is new, else a new problem (a new solver;

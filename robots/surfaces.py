@@ -82,7 +82,7 @@ COPLANARITY_TOLERANCE = 1e-6
 #: are at most this far from the link's hull.
 CONTACT_GAP = 5e-3
 
-#: Largest |z| [m] of the points given to :func:`custom_surface`; they are
+#: Largest ``|z|`` [m] of the points given to :func:`custom_surface`; they are
 #: projected on z = 0.
 PLANARITY_TOLERANCE = 1e-9
 

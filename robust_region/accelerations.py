@@ -28,7 +28,7 @@ from .exceptions import InvalidInputError, ProblemTooLargeError
 STANDARD_GRAVITY = np.array([0.0, 0.0, -9.81])
 STANDARD_GRAVITY.setflags(write=False)
 
-#: |g_kz| below this makes a prism axis undefined [m/s^2].
+#: :math:`|g_{kz}|` below this makes a prism axis undefined [m/s^2].
 VERTICAL_TOL = 1e-9
 
 #: Largest number of vertices :math:`g_k` of a set G. Each vertex adds a

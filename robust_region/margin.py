@@ -51,7 +51,7 @@ from .socp import (
 from .solver import ConicSolver
 from .stance import Stance
 
-#: Default cap of the scale [m/s^2] (in units of |g|: 100 g).
+#: Default cap of the scale [m/s^2] (in units of :math:`|g|`: 100 g).
 MAX_SCALE_G = 100.0
 
 
@@ -134,7 +134,8 @@ def build_margin_problem(
         com: CoM position [m].
         directions: :math:`d_k`, shape (K, 3).
         gravity: Nominal :math:`g` [m/s^2]; defaults to the stance's.
-        max_scale: Upper bound on :math:`s` [m/s^2]; defaults to 100 |g|.
+        max_scale: Upper bound on :math:`s` [m/s^2]; defaults to
+            :math:`100 |g|`.
 
     Returns:
         The conic problem (cost :math:`-\\sigma`): the margin is
@@ -213,7 +214,7 @@ def robustness_margin(
         k: Vertices for ``"ball"``.
         gravity: Nominal gravity [m/s^2]; defaults to the set's centre,
             else the stance's gravity.
-        max_scale: Cap on :math:`s` [m/s^2] (default 100 |g|).
+        max_scale: Cap on :math:`s` [m/s^2] (default :math:`100 |g|`).
         **solver_options: Clarabel settings.
 
     Returns:

@@ -149,7 +149,7 @@ def primal_violation(problem: ConicProblem, x: np.ndarray) -> float:
 
 @dataclass(frozen=True)
 class ConicSolution:
-    """A solution accepted by :func:`solve_conic`.
+    """A solution accepted by :meth:`ConicSolver.solve`.
 
     Attributes:
         x: Primal solution.

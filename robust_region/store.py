@@ -9,7 +9,9 @@ a directory ``DIR``:
 - ``DIR/index.jsonl``: one JSON object per line and per task, appended
   and flushed as one line; a kill of the process loses at most the tasks
   in flight, and a torn last line (a kill during the write) is dropped on
-  the next open.
+  the next open;
+- ``DIR/.index.lock``, locked (``flock``) while a batch writes ``DIR``,
+  so that two batches never interleave their records.
 
 Kills of the process are covered by the atomic renames and the flushed
 lines alone. Against a power loss, the index is fsynced at most every
@@ -19,8 +21,6 @@ here, more than the computation of many regions): a resume re-checks
 every recorded result file and drops the records whose file is missing
 or does not parse, so what a power loss tears is recomputed, never
 trusted.
-- ``DIR/.index.lock``, locked (``flock``) while a batch writes ``DIR``,
-  so that two batches never interleave their records.
 
 :class:`ResultStore` holds that logic for any record type: records are
 JSON objects with a unique key (``"name"`` for regions, ``"output"`` for
