@@ -43,6 +43,7 @@ OWN = (
     "bench_framework",
     "bench_batch",
     "fig08_sampling",
+    "bench_update",
 )
 
 #: Scripts written by other modules, run as subprocesses.
@@ -62,6 +63,7 @@ TITLES = {
     "bench_framework": "Posture framework: cold solve and warm re-solve",
     "bench_batch": "Scale-out: regions of random stances on Dask",
     "fig08_sampling": "Fig. 8: P versus sampling",
+    "bench_update": "Recompute P after contact shifts (issue 13, item 3)",
     "fig12_morphing": "Fig. 12: morphing",
     "bench_kinematics": "posegen kinematics timings",
     "bench_posture": "posegen posture generator timings",

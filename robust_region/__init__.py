@@ -66,6 +66,7 @@ from .region import (
 from .sampling import SamplingResult, naive_classify, sample_validation
 from .stance import ComBall, Stance
 from .testing import ClassificationResult, classify_points
+from .update import TrackedRegion, track_polyhedron, update_polyhedron
 
 __all__ = [
     "AccelerationSet",
@@ -87,6 +88,7 @@ __all__ = [
     "SamplingResult",
     "SolverError",
     "Stance",
+    "TrackedRegion",
     "UnboundedRegionError",
     "__version__",
     "ball",
@@ -116,4 +118,6 @@ __all__ = [
     "static_margin",
     "static_polygon",
     "symmetric_difference",
+    "track_polyhedron",
+    "update_polyhedron",
 ]

@@ -14,7 +14,9 @@ Three classifiers with one result type:
   prism axis (eq. 34) and the polygons it falls between are refined.
 * ``"naive"``: one feasibility SOCP per point (eq. 33 stacked over G).
 
-Points still undecided after ``max_iter`` refinements lie on the boundary
+The incremental classifier grows its SOCP budget with the number of
+points still undecided (``budget_per_point``) and works chunk by chunk in
+bounded memory; points still undecided at the end lie on the boundary
 (within the solver's accuracy) and are **rejected** (reported as not
 robust), as in Algorithm 2. The CoM ball of the stance is applied exactly
 to every point.
@@ -22,6 +24,7 @@ to every point.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -32,7 +35,6 @@ import numpy.typing as npt
 import scipy.spatial
 from tqdm import tqdm
 
-from ._validation import as_matrix
 from .exceptions import EmptyRegionError, InfeasibleError, InvalidInputError
 from .projection2d import RecursiveProjection2D
 from .region import as_acceleration_set
@@ -58,7 +60,8 @@ class ClassificationResult:
         robust_by_inner: Points decided robust by the inner approximation.
         rejected_by_outer: Points decided non-robust by the outer one (or
             by the CoM ball).
-        rejected_at_max_iter: Points still undecided at ``max_iter``.
+        rejected_at_max_iter: Points still undecided when the budget ran
+            out (rejected).
         stages: Per refinement round, ``(solver_calls, decided_robust,
             decided_not_robust, pending)``.
         time_s: Wall time [s].
@@ -86,19 +89,57 @@ class ClassificationResult:
         )
 
 
+#: Default number of points classified at once [-]: the temporaries of
+#: one chunk (its coordinates and one block of facet products) take
+#: about ``chunk_size * (24 + 9 * FACET_BLOCK)`` bytes, 20 MB.
+DEFAULT_CHUNK_SIZE = 1 << 15
+
+#: Facets tested at once in a chunk [-].
+FACET_BLOCK = 64
+
+#: Default SOCPs granted per point still undecided when the base budget
+#: ``max_iter`` is spent [-] (see :func:`classify_points`).
+DEFAULT_BUDGET_PER_POINT = 1.0
+
+
+def _chunks(n: int, size: int) -> list[tuple[int, int]]:
+    """``[start, stop)`` ranges covering ``range(n)`` in steps of ``size``."""
+    return [(a, min(a + size, n)) for a in range(0, n, size)]
+
+
+def _all_below(P: np.ndarray, A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rows of ``P`` with :math:`A p \\le b` (facets in blocks)."""
+    out = np.ones(len(P), dtype=bool)
+    for start in range(0, len(b), FACET_BLOCK):
+        block = slice(start, start + FACET_BLOCK)
+        out &= np.all(P @ A[block].T <= b[block], axis=1)
+    return out
+
+
+def _any_above(P: np.ndarray, A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rows of ``P`` with some :math:`a_j^T p > b_j` (facets in blocks)."""
+    out = np.zeros(len(P), dtype=bool)
+    for start in range(0, len(b), FACET_BLOCK):
+        block = slice(start, start + FACET_BLOCK)
+        out |= np.any(P @ A[block].T > b[block], axis=1)
+    return out
+
+
 def _incremental(
     stance: Stance,
     gs: np.ndarray,
     points: np.ndarray,
     *,
     max_iter: int,
+    budget_per_point: float,
     batch: int,
     rng: np.random.Generator,
     outside_tol: float,
+    chunk_size: int,
     solver_options: dict[str, Any],
     progress: bool = False,
 ) -> tuple[np.ndarray, int, list[tuple[int, int, int, int]], list[int]]:
-    """Section VII-B with batched refinements.
+    """Section VII-B with batched refinements, in bounded memory.
 
     Only memberships are needed here, so the approximations are kept in
     their cheapest exact forms: the inner one as the qhull triangulation of
@@ -106,16 +147,32 @@ def _incremental(
     supporting planes (redundant planes do not change membership). Each
     round solves up to ``batch`` SOCPs, one per distinct inner facet
     violated by a random pending point, then rebuilds the inner hull once.
+
+    The points are never copied whole: the pending ones are a list of
+    indices (4 bytes each below 2^31 points), filtered chunk by chunk
+    (``chunk_size`` points, facets in blocks of :data:`FACET_BLOCK`), so
+    the memory beyond the caller's array is at most about 10 bytes per
+    point (the mask, the pending indices and their filter while they are
+    compacted) plus one chunk's temporaries. The random choices, hence
+    the result, do not depend on ``chunk_size``.
+
+    Budget: ``max_iter`` refinements; if points are still pending then,
+    the budget grows by ``budget_per_point`` SOCPs per pending point,
+    again each time an extension decided some of them, so that every
+    point is decided with a certificate (inside the hull of certified
+    support points, or beyond a support plane or the CoM ball) unless it
+    lies on the boundary within the solver's accuracy.
     With ``progress``, a tqdm bar on stderr counts the decided points.
     """
+    N = len(points)
     problem = build_support_problem(stance, gs)
     oracle = SupportOracle(problem, **fast_solver_options(solver_options))
     directions = np.vstack([np.eye(3), -np.eye(3)])
     try:
         support = [oracle(directions[0])]
     except InfeasibleError:  # no robust CoM at all: every point is out
-        mask = np.zeros(len(points), dtype=bool)
-        return mask, oracle.calls, [], [0, len(points), 0]
+        mask = np.zeros(N, dtype=bool)
+        return mask, oracle.calls, [], [0, N, 0]
     support += [oracle(d) for d in directions[1:]]
     spread = np.array(support) - np.mean(support, axis=0)
     if np.linalg.matrix_rank(spread, tol=FLAT_TOL) < 3:
@@ -127,36 +184,64 @@ def _incremental(
         spread = np.array(support) - np.mean(support, axis=0)
         if np.linalg.matrix_rank(spread, tol=FLAT_TOL) < 3:
             # A flat region has no volume: no random point is robust.
-            mask = np.zeros(len(points), dtype=bool)
-            return mask, oracle.calls, [], [0, len(points), 0]
-    planes = [directions]
-    offsets = [np.einsum("ij,ij->i", directions, np.array(support))]
-    mask = np.zeros(len(points), dtype=bool)
-    pending = np.flatnonzero(stance.in_com_ball(points))
-    counts = [0, len(points) - len(pending)]
+            mask = np.zeros(N, dtype=bool)
+            return mask, oracle.calls, [], [0, N, 0]
+    outer_A = directions
+    outer_b = np.einsum("ij,ij->i", directions, np.array(support))
+    # Pending point indices (4 bytes each below 2^31 points), built and
+    # then filtered chunk by chunk.
+    index_type = np.int32 if N < 2**31 else np.int64
+    pending = np.concatenate(
+        [np.zeros(0, dtype=index_type)]
+        + [
+            (a + np.flatnonzero(stance.in_com_ball(points[a:b]))).astype(
+                index_type
+            )
+            for a, b in _chunks(N, chunk_size)
+        ]
+    )
+    mask = np.zeros(N, dtype=bool)
+    counts = [0, N - len(pending)]
     stages = []
     refinements = 0
-    outer_A = np.vstack(planes)
-    outer_b = np.concatenate(offsets)
-    bar = _decided_bar(len(points), progress, "incremental test")
+    budget = max_iter
+    extension_pending: int | None = None
+    bar = _decided_bar(N, progress, "incremental test")
     bar.update(counts[1])
     while True:
         hull = _inner_hull(np.array(support))
         inner_A, inner_b = hull[:, :3], -hull[:, 3]
-        P = points[pending]
-        inside = np.all(P @ inner_A.T <= inner_b, axis=1)
-        outside = np.any(P @ outer_A.T - outer_b > outside_tol, axis=1)
-        outside &= ~inside
-        mask[pending[inside]] = True
-        counts[0] += int(inside.sum())
-        counts[1] += int(outside.sum())
-        pending = pending[~(inside | outside)]
-        bar.update(int((inside | outside).sum()))
+        keep = np.ones(len(pending), dtype=bool)
+        for a, b in _chunks(len(pending), chunk_size):
+            P = points[pending[a:b]]
+            inside = _all_below(P, inner_A, inner_b)
+            outside = _any_above(P, outer_A, outer_b + outside_tol)
+            outside &= ~inside
+            mask[pending[a:b][inside]] = True
+            keep[a:b] = ~(inside | outside)
+            decided = int(inside.sum()), int(outside.sum())
+            counts[0] += decided[0]
+            counts[1] += decided[1]
+            bar.update(decided[0] + decided[1])
+        pending = pending[keep]
+        del keep
         bar.set_postfix(SOCPs=oracle.calls, refresh=False)
         stages.append((oracle.calls, counts[0], counts[1], len(pending)))
-        if len(pending) == 0 or refinements >= max_iter:
+        if len(pending) == 0:
             break
-        size = min(batch, len(pending), max_iter - refinements)
+        if refinements >= budget:
+            # Grow the budget with the undecided points, as long as the
+            # last extension decided some.
+            if budget_per_point <= 0 or (
+                extension_pending is not None
+                and len(pending) >= extension_pending
+            ):
+                break
+            extension_pending = len(pending)
+            budget = refinements + max(
+                1, math.ceil(budget_per_point * len(pending))
+            )
+        size = min(batch, len(pending), budget - refinements)
         chosen = rng.choice(len(pending), size=size, replace=False)
         facets: set[int] = set()
         for index in chosen:
@@ -174,6 +259,28 @@ def _incremental(
         )
     bar.close()
     return mask, oracle.calls, stages, [counts[0], counts[1], len(pending)]
+
+
+def _as_points(points: npt.ArrayLike) -> np.ndarray:
+    """Validate CoM points (N, 3) [m] without copying a float64 array.
+
+    Raises:
+        InvalidInputError: Not numeric, wrong shape or non-finite.
+    """
+    try:
+        array = np.asarray(points, dtype=float)
+    except (TypeError, ValueError) as exn:
+        raise InvalidInputError(
+            "points", points, "not a numeric array"
+        ) from exn
+    if array.ndim == 1 and array.shape == (3,):
+        array = array[None, :]
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise InvalidInputError("points", points, "expected shape (n, 3)")
+    for a, b in _chunks(len(array), DEFAULT_CHUNK_SIZE):
+        if not np.isfinite(array[a:b]).all():
+            raise InvalidInputError("points", points, "non-finite entries")
+    return array
 
 
 def _decided_bar(total: int, progress: bool, desc: str) -> Any:
@@ -297,17 +404,29 @@ def classify_points(
     rng: np.random.Generator | int | None = 0,
     outside_tol: float = OUTSIDE_TOL,
     progress: bool = False,
+    chunk_size: int = DEFAULT_CHUNK_SIZE,
+    budget_per_point: float = DEFAULT_BUDGET_PER_POINT,
     **solver_options: Any,
 ) -> ClassificationResult:
     """Classify CoM points as robust or not for the polytope G.
+
+    Every decision of the incremental method is certified: a robust point
+    lies in the convex hull of support points with force certificates (the
+    solver's), a rejected one beyond a support plane (by more than
+    ``outside_tol``) or outside the CoM ball. It runs in bounded memory:
+    the points are not copied (a float64 C-ordered array is used as is),
+    their state takes one byte each and they are processed in chunks of
+    ``chunk_size``, so 10^7 points need their own 240 MB plus about 20 MB
+    and one chunk's temporaries (``benchmarks/bench_testing.py``
+    measures the peak).
 
     Args:
         stance: Contacts, mass and safeguards.
         accelerations: G (an AccelerationSet or (K, 3) vectors [m/s^2]).
         points: CoM positions, shape (N, 3) [m].
         method: ``"incremental"``, ``"prisms"`` or ``"naive"``.
-        max_iter: Refinement SOCP budget after which undecided points are
-            rejected (incremental: refinements; prisms: rounds).
+        max_iter: Base refinement budget (incremental: SOCPs; prisms:
+            rounds, after which undecided points are rejected).
         batch: Incremental: pending points used to pick the directions of
             one round.
         rng: Seed or generator of the random facet choices.
@@ -315,17 +434,38 @@ def classify_points(
             violates an inequality by more than this [m].
         progress: Show a tqdm progress bar on stderr (points decided,
             SOCPs solved).
+        chunk_size: Incremental: points classified at once [-]; the
+            result does not depend on it.
+        budget_per_point: Incremental: when ``max_iter`` SOCPs are spent
+            with points still undecided, the budget grows by this many
+            SOCPs per undecided point, again after every extension that
+            decided some; points still undecided then (on the boundary
+            within the solver's accuracy) are rejected. 0 for a fixed
+            budget of ``max_iter``.
         **solver_options: Clarabel settings.
 
     Returns:
         The mask and statistics.
 
     Raises:
-        InvalidInputError: An unknown ``method`` or malformed points.
+        InvalidInputError: An unknown ``method``, malformed points, a
+            ``chunk_size`` below 1 or a negative ``budget_per_point``.
     """
     start = time.perf_counter()
     G = as_acceleration_set(accelerations)
-    pts = as_matrix("points", points, 3, allow_empty=True)
+    pts = _as_points(points)
+    if (
+        isinstance(chunk_size, bool)
+        or int(chunk_size) != chunk_size
+        or (chunk_size < 1)
+    ):
+        raise InvalidInputError(
+            "chunk_size", chunk_size, "must be an integer >= 1"
+        )
+    if not (math.isfinite(budget_per_point) and budget_per_point >= 0):
+        raise InvalidInputError(
+            "budget_per_point", budget_per_point, "must be finite and >= 0"
+        )
     generator = np.random.default_rng(rng)
     if method == "naive":
         from .sampling import naive_classify
@@ -349,9 +489,11 @@ def classify_points(
             G.accelerations,
             pts,
             max_iter=max_iter,
+            budget_per_point=budget_per_point,
             batch=batch,
             rng=generator,
             outside_tol=outside_tol,
+            chunk_size=int(chunk_size),
             solver_options=solver_options,
             progress=progress,
         )

@@ -51,6 +51,9 @@ EXPECTED = {
         "largest.mean_solver_calls",
         "margin.median_s",
         "margin.value",
+        "scale.peak_mb",
+        "scale.wall_s",
+        "scale.extra_bytes_per_point",
     ],
     "fig13_14_robust2d": [
         "max_area_error",
@@ -70,6 +73,13 @@ EXPECTED = {
         "batch_overhead_per_task_s",
         "dask_2.worker_peak_memory_bytes",
         "sizes.region_file_mean_bytes",
+    ],
+    "bench_update": [
+        "one_cm.median_s",
+        "one_cm.scratch_median_s",
+        "one_cm.speedup",
+        "track.median_s",
+        "max_relative_gap",
     ],
 }
 

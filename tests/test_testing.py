@@ -79,3 +79,58 @@ def test_property_agreement_away_from_boundary(seed):
     for i in np.flatnonzero(inc.mask != naive.mask):
         # Disagreements only at the boundary (slack ~ 0).
         assert abs(equilibrium_slack(stance, pts[i], G)) < 1e-6
+
+
+# -- bounded memory and a budget that grows (issue 13, item 4) ----------------
+
+
+def test_chunks_do_not_change_the_result(paper, points):
+    G = acc.lozenge(0.55, paper.gravity)
+    whole = classify_points(paper, G, points, chunk_size=10**6)
+    for size in (1, 7, 64):
+        chunked = classify_points(paper, G, points, chunk_size=size)
+        assert np.array_equal(chunked.mask, whole.mask)
+        assert chunked.solver_calls == whole.solver_calls
+        assert chunked.stages == whole.stages
+
+
+def test_same_mask_as_one_socp_per_point(paper, points):
+    # The chunked classifier against independent fixed-CoM SOCPs.
+    G = acc.lozenge(0.55, paper.gravity)
+    naive = classify_points(paper, G, points, method="naive")
+    chunked = classify_points(paper, G, points, chunk_size=16)
+    assert np.array_equal(chunked.mask, naive.mask)
+
+
+def test_points_are_not_copied(paper):
+    # The classifier reads a float64 array in place (no second copy).
+    from robust_region.testing import _as_points
+
+    array = np.zeros((5, 3))
+    assert _as_points(array) is array
+    assert _as_points(np.zeros(3)).shape == (1, 3)
+
+
+def test_budget_grows_with_undecided_points(paper):
+    G = acc.lozenge(0.55, paper.gravity)
+    rng = np.random.default_rng(5)
+    pts = rng.uniform([-0.5, -0.5, -1.2], [0.5, 0.5, 1.2], (3000, 3))
+    fixed = classify_points(paper, G, pts, max_iter=10, budget_per_point=0)
+    assert fixed.rejected_at_max_iter > 0
+    assert fixed.solver_calls <= 6 + 10
+    grown = classify_points(paper, G, pts, max_iter=10, chunk_size=100)
+    assert grown.rejected_at_max_iter == 0
+    assert grown.robust_by_inner + grown.rejected_by_outer == len(pts)
+    reference = classify_points(paper, G, pts)
+    assert np.array_equal(grown.mask, reference.mask)
+
+
+def test_bad_chunk_and_budget(paper):
+    G = acc.lozenge(0.55, paper.gravity)
+    pts = np.zeros((3, 3))
+    with pytest.raises(InvalidInputError, match="chunk_size"):
+        classify_points(paper, G, pts, chunk_size=0)
+    with pytest.raises(InvalidInputError, match="budget_per_point"):
+        classify_points(paper, G, pts, budget_per_point=-1.0)
+    with pytest.raises(InvalidInputError, match="non-finite"):
+        classify_points(paper, G, np.full((2, 3), np.nan))
