@@ -62,7 +62,7 @@ DEFAULT_MAX_ITER_2D = 500
 #: Default iteration budget of the recursive and bounds methods. Regions
 #: bounded by the CoM ball are curved and converge like :math:`1/n`
 #: (eq. 32): on 231 random stances (CoM-ball bounded ones and bilateral
-#: grasps, |G| = 4 or 8) the default ``tol = 1e-2`` took a median of
+#: grasps, :math:`|G|` = 4 or 8) the default ``tol = 1e-2`` took a median of
 #: 120-535 iterations and 966 at worst (the ball itself needs about
 #: 1000), 0.3-1.8 s (median) and up to 8 s on a shared 2-core AMD EPYC;
 #: the former budget of 500 missed 18-57 % of them, depending on the
