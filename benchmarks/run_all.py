@@ -42,6 +42,7 @@ OWN = (
     "sec9_postures",
     "bench_framework",
     "bench_batch",
+    "bench_geometry",
     "fig08_sampling",
     "bench_update",
 )
@@ -62,6 +63,7 @@ TITLES = {
     "sec9_postures": "Posture generation (section IX)",
     "bench_framework": "Posture framework: cold solve and warm re-solve",
     "bench_batch": "Scale-out: regions of random stances on Dask",
+    "bench_geometry": "Algorithm 1 at 0.1 %: geometry versus SOCP time",
     "fig08_sampling": "Fig. 8: P versus sampling",
     "bench_update": "Recompute P after contact shifts (issue 13, item 3)",
     "fig12_morphing": "Fig. 12: morphing",

@@ -63,10 +63,10 @@ from .exceptions import (
 from .polygon import Polygon
 from .polyhedron import HALFSPACE_TOL, Polyhedron, polyhedron_from_halfspaces
 from .projection2d import RecursiveProjection2D
-from .projection3d import _cap_volumes, _Outer
 from .socp import build_support_problem
 from .solver import SupportOracle, fast_solver_options
 from .stance import Stance
+from .uncertainty import uncertainty_volumes
 
 #: Initial points of the polytopes inscribed in / circumscribing the CoM
 #: ball, refined where the ball bounds the region. With 320 their volume
@@ -211,24 +211,11 @@ class _Stack:
 def _uncertainty_volumes(inner: Polyhedron, outer: Polyhedron) -> np.ndarray:
     """:math:`V(\\nu(F))` [m^3] of each inner facet F within ``outer``.
 
-    The outer polytope is triangulated from its vertex/facet incidence
-    (cones from the inner centroid, which is strictly inside) and each
-    facet plane cuts the simplices analytically
-    (:func:`~robust_region.projection3d._cap_volumes`). Vertices within
-    :data:`~robust_region.polyhedron.HALFSPACE_TOL` of a plane (the
-    accuracy of vertex enumeration) are on it.
+    :func:`~robust_region.uncertainty.uncertainty_volumes`, with vertices
+    within :data:`~robust_region.polyhedron.HALFSPACE_TOL` of a plane (the
+    accuracy of vertex enumeration) on it.
     """
-    vertices = outer.vertices
-    incidence = np.abs(vertices @ outer.A.T - outer.b) <= HALFSPACE_TOL
-    facet = incidence.sum(axis=0) >= 3
-    shell = _Outer.build(
-        vertices,
-        outer.A[facet],
-        outer.b[facet],
-        incidence[:, facet],
-        np.asarray(inner.centroid),
-    )
-    return _cap_volumes(shell, inner.A, inner.b, HALFSPACE_TOL)
+    return uncertainty_volumes(inner, outer, eps=HALFSPACE_TOL)
 
 
 def _select(volumes: np.ndarray, gap: float, allowed: float) -> int:

@@ -26,66 +26,76 @@ The class is generic over the oracle (any callable), so it is tested with
 analytic support functions; the robust-equilibrium SOCP is one oracle. The
 code works in 2D as well (stability polygons): pass 2D directions.
 
-Implementation notes:
+Implementation notes (one module per concept):
 
-* The outer approximation is kept as vertices plus a vertex/plane
-  incidence matrix, and clipped incrementally by each new plane: the new
-  vertices are the old ones inside the plane plus the intersections of the
-  plane with the edges that cross it (two vertices form an edge iff they
-  share ``d - 1`` planes). This is exact combinatorics, much cheaper than a
-  new vertex enumeration.
-* The outer approximation is triangulated (a fan from its vertex centroid
-  over fan-triangulated facet polygons, from the incidence, no qhull);
-  :math:`V(\\nu(F))` for all facets to update is then one vectorised
-  pass cutting every simplex analytically by the facet plane
-  (:func:`_cap_volumes`).
-* Caching, Algorithm 1 lines 11-19: :math:`\\nu` is recomputed only for new
-  inner facets and for cached :math:`\\nu` that the new plane cuts. With
-  :math:`R = P_\\text{outer}^\\text{old} \\cap \\{d^T c \\ge d^T c^*\\}`
-  the part cut off, :math:`\\nu(F)` is cut iff
-  :math:`R \\cap \\{n^T c > o\\} \\neq \\emptyset`, i.e. iff a vertex
-  of ``R`` (known from the clipping) is beyond the facet plane: one matrix
-  product for all facets. Since :math:`\\operatorname{CUT}(\\nu,
-  \\text{plane}) = P_\\text{outer}^\\text{new} \\cap \\{n^T c \\ge o\\}`,
-  the new value is computed from the new outer approximation. Forgetting
-  this invalidation makes the loop repeat a direction forever (the bug of
-  the authors' implementation).
-* Inner facets are matched across iterations by their plane (offset within
-  ``coplanar_tol``, normal within ``normal_tol``); the inner hull is
-  updated with qhull's incremental mode.
-* Consistency is checked at each step (inner points inside the outer
-  approximation, outer volume non-increasing); on failure the outer
-  approximation is rebuilt from all planes (qhull, then cddlib) with a
-  warning, and :class:`~robust_region.exceptions.GeometryError` is raised
-  if it is still inconsistent. An inexact oracle is tolerated: a plane is
-  never placed below a known point of :math:`P`.
+* :mod:`robust_region.inner_hull`: the inner approximation, updated in
+  place by each support point (beneath-beyond; only the faces the point
+  sees are replaced, coplanar triangles share a face);
+* :mod:`robust_region.outer_approximation`: the outer approximation,
+  clipped in place by each new plane (only the facets with a vertex beyond
+  it are touched);
+* :mod:`robust_region.uncertainty`: :math:`V(\\nu(F))`, eq. (20), from the
+  outer facets beyond the facet plane.
+
+Caching, Algorithm 1 lines 11-19: :math:`\\nu` is computed only for the
+new or moved inner faces and for cached :math:`\\nu` that the new plane
+cuts. With :math:`R = P_\\text{outer}^\\text{old} \\cap \\{d^T c \\ge
+d^T c^*\\}` the part cut off, :math:`\\nu(F)` is cut iff a vertex of ``R``
+(known from the clipping) is beyond the facet plane; a face with
+:math:`V(\\nu(F)) = 0` is never tested (cuts only shrink it). Forgetting
+this invalidation makes the loop repeat a direction forever (the bug of
+the authors' implementation). Faces keep their id while they exist, so the
+cache is indexed by face id.
+
+Lazy evaluation: a value that a cut made stale is an upper bound of the
+true one (cuts only shrink :math:`\\nu(F)`), so a stale face is computed
+again only when its bound reaches the largest up-to-date value; the facet
+selected is the one an eager recomputation would select.
+
+Every step costs time proportional to what it changes, plus a few
+vectorised products over all faces or vertices (a few ns per element):
+the support point against the previous planes and points (certificates),
+the visibility of the inner faces, the outer vertices against the new
+plane, against the new facet planes (their uncertainty volumes) and
+against the other planes (the new vertices), and the inner faces against
+the part cut off (invalidation).
+
+Consistency is checked at each step (the new outer vertices against every
+plane and on theirs, the outer volume non-increasing, the new inner faces
+against their neighbours) and again at iterations :math:`32 \\cdot 2^k`
+(every outer vertex on its planes, every polygon area and the outer
+volume recomputed, the local convexity of the whole inner surface and its
+volume against qhull's; every vertex and point against every plane while
+that product is small): linear time overall. An incremental
+inner update that meets a nearly degenerate configuration is replaced by
+a hull from scratch (qhull); an inconsistent outer clip by a rebuild from
+all planes (qhull, then cddlib) with a warning, and
+:class:`~robust_region.exceptions.GeometryError` is raised if it is still
+inconsistent. An inexact oracle is tolerated: a plane is never placed
+below a known point of :math:`P`.
 """
 
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import ConvexHull, QhullError
 
+from .conversions import polyhedron_from_halfspaces, thickness
 from .exceptions import EmptyRegionError, GeometryError, InvalidInputError
-from .polyhedron import (
-    HALFSPACE_TOL,
-    Polyhedron,
-    _merge_triangles,
-    _MergeState,
-    _thickness,
-    polyhedron_from_halfspaces,
+from .inner_hull import (
+    DegenerateUpdate,
+    HullChange,
+    IncrementalHull,
+    PlanarHull,
 )
-
-#: Thickness [m] of the shell within which two volume computations of the
-#: same outer approximation may differ.
-SHELL_TOL = 1e-6
+from .outer_approximation import OuterApproximation, PlanarOuter
+from .polytope import Polyhedron, plane_heights
+from .uncertainty import cap_volumes
 
 __all__ = [
     "ProjectionRecord",
@@ -96,14 +106,10 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-#: Steps between two full consistency checks of the clipped outer
-#: approximation (all points and vertices against all planes); the steps
-#: in between check what the clip changed.
-_FULL_CHECK_PERIOD = 32
-
-#: Largest (planes x outer planes) product for which :func:`_cap_volumes`
-#: dedupes its codes with a boolean mark array instead of np.unique.
-_CODE_MASK_SIZE = 1 << 22
+#: First iteration with a full consistency check; the next ones are at
+#: every power of two after it (the checks in between look at what the
+#: step changed), so that the full checks cost linear time overall.
+_FULL_CHECK_START = 32
 
 #: Support oracle: unit direction ``d`` (shape ``(3,)``) to a point of
 #: :math:`\arg\max_{c \in P} d^T c` [m]. Exceptions propagate.
@@ -141,477 +147,6 @@ class UncertaintyVolumes(NamedTuple):
     volumes: np.ndarray
 
 
-class _Outer:
-    """Outer approximation: vertices, planes, incidence, triangulation.
-
-    ``planes[v]`` lists the planes (rows of ``normals``) that vertex ``v``
-    lies on, left-packed and padded with -1; it is combinatorial
-    (inherited through the clipping), not re-measured. ``bases`` holds an
-    orthonormal basis of each plane, shape ``(m, d - 1, d)``, carried
-    along with the planes.
-
-    The triangulation cones the boundary to ``apex``, a fixed point inside
-    (the mean of the support points when the approximation was built
-    from scratch; every later outer approximation contains those points,
-    hence the apex). Each facet polygon is fanned (vertices sorted by
-    angle, :func:`_facet_fans`); the boundary triangles are grouped by
-    facet (``tri_facet`` sorted, ``facet_start``) so that a clip only
-    re-triangulates the facets it touches and keeps the simplices and
-    volumes of the others.
-
-    ``fresh`` lists the vertices created (or given a plane) by the clip
-    that produced this approximation and ``new_plane`` the row of the new
-    plane (-1 if none): the consistency check of a clipped approximation
-    only needs those. ``None`` means built from scratch.
-    """
-
-    def __init__(
-        self,
-        vertices: np.ndarray,
-        normals: np.ndarray,
-        offsets: np.ndarray,
-        planes: np.ndarray,
-        bases: np.ndarray,
-        apex: np.ndarray,
-        triangles: np.ndarray,
-        tri_facet: np.ndarray,
-        simplex_volumes: np.ndarray,
-        fresh: np.ndarray | None = None,
-        new_plane: int = -1,
-    ) -> None:
-        self.vertices = vertices  # (k, d) [m]
-        self.normals = normals  # (m, d) irredundant planes
-        self.offsets = offsets  # (m,) [m]
-        self.planes = planes  # (k, w) plane rows of each vertex, -1 pad
-        self.bases = bases  # (m, d - 1, d)
-        self.apex = apex  # (d,) [m]
-        self.triangles = triangles  # (T, d) boundary simplices
-        self.tri_facet = tri_facet  # (T,) sorted facet of each
-        self.facet_start = np.concatenate(
-            [[0], np.cumsum(np.bincount(tri_facet, minlength=offsets.size))]
-        )
-        self.simplex_volumes = simplex_volumes  # (T,) cones to the apex
-        self.volume = float(simplex_volumes.sum())  # [m^3]
-        self.fresh = fresh
-        self.new_plane = new_plane
-
-    @classmethod
-    def build(
-        cls,
-        vertices: np.ndarray,
-        normals: np.ndarray,
-        offsets: np.ndarray,
-        incidence: np.ndarray,
-        apex: np.ndarray,
-    ) -> _Outer:
-        """From a boolean vertex/plane incidence matrix ``(k, m)``."""
-        vertex, facet = np.nonzero(incidence)  # grouped by vertex
-        count = incidence.sum(axis=1)
-        rank = np.arange(vertex.size) - _starts(count)[vertex]
-        planes = np.full(
-            (vertices.shape[0], max(int(count.max(initial=0)), 1)), -1
-        )
-        planes[vertex, rank] = facet
-        bases = _plane_basis(normals)
-        triangles, tri_facet = _facet_fans(vertices, vertex, facet, bases)
-        return cls(
-            vertices,
-            normals,
-            offsets,
-            planes,
-            bases,
-            apex,
-            triangles,
-            tri_facet,
-            _simplex_volumes(vertices[triangles] - apex),
-        )
-
-
-def _starts(count: np.ndarray) -> np.ndarray:
-    """Start of each group in a flat array, from the group sizes."""
-    count = count.astype(np.int64, copy=False)
-    return np.cumsum(count) - count
-
-
-def _facet_fans(
-    vertices: np.ndarray,
-    vertex: np.ndarray,
-    facet: np.ndarray,
-    bases: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Triangulate facets of a polytope from vertex/facet incidence pairs.
-
-    The vertices of each facet are sorted by angle around the facet centre
-    in the plane basis (by abscissa along the edge in 2D) and fanned from
-    the first one.
-
-    Args:
-        vertices: Vertices [m], shape ``(k, d)``.
-        vertex: Vertex of each incidence pair, shape ``(N,)``.
-        facet: Facet (plane row) of each pair, shape ``(N,)``.
-        bases: Plane bases, shape ``(m, d - 1, d)``.
-
-    Returns:
-        ``(triangles, facet)``: boundary simplices as vertex indices,
-        shape ``(T, d)``, and their facet, shape ``(T,)``, sorted.
-    """
-    d = vertices.shape[1]
-    # Facet ids are small plane rows: group them by counting (sorted ids,
-    # as np.unique would give, without its sort).
-    count = np.bincount(facet)
-    present = count > 0
-    ids = np.flatnonzero(present)
-    local = (np.cumsum(present) - 1)[facet]
-    count = count[ids]
-    points = vertices[vertex]
-    centers = np.empty((ids.size, d))
-    for axis in range(d):
-        centers[:, axis] = np.bincount(local, weights=points[:, axis])
-    centers /= count[:, None]  # every listed facet has a vertex
-    rel = points - centers[local]
-    coords = np.einsum("ij,ikj->ik", rel, bases[facet])  # (N, d - 1)
-    key = coords[:, 0] if d == 2 else np.arctan2(coords[:, 1], coords[:, 0])
-    order = np.lexsort((key, local))
-    local, vertex = local[order], vertex[order]
-    start = _starts(count)
-    rank = np.arange(local.size) - start[local]
-    if d == 2:
-        index = np.flatnonzero(rank < count[local] - 1)
-        triangles = np.stack([vertex[index], vertex[index + 1]], axis=1)
-    else:
-        index = np.flatnonzero((rank >= 1) & (rank < count[local] - 1))
-        triangles = np.stack(
-            [vertex[start[local[index]]], vertex[index], vertex[index + 1]],
-            axis=1,
-        )
-    return triangles, ids[local[index]]
-
-
-def _plane_basis(normals: np.ndarray) -> np.ndarray:
-    """Orthonormal in-plane bases of unit normals, shape ``(m, d - 1, d)``.
-
-    In 2D the basis is the tangent :math:`(-n_y, n_x)`. In 3D it is
-    :math:`u = n \\times e / \\|n \\times e\\|`, with ``e`` the axis
-    least aligned with ``n``, and :math:`w = n \\times u` (written out: the
-    generic ``np.cross`` costs more than the rest of a clip).
-    """
-    if normals.shape[1] == 2:
-        return np.stack([-normals[:, 1], normals[:, 0]], axis=1)[:, None, :]
-    x, y, z = normals[:, 0], normals[:, 1], normals[:, 2]
-    zero = np.zeros_like(x)
-    small = np.argmin(np.abs(normals), axis=1)[:, None]
-    # n x e_x = (0, z, -y); n x e_y = (-z, 0, x); n x e_z = (y, -x, 0).
-    u = np.where(
-        small == 0,
-        np.stack([zero, z, -y], axis=1),
-        np.where(
-            small == 1,
-            np.stack([-z, zero, x], axis=1),
-            np.stack([y, -x, zero], axis=1),
-        ),
-    )
-    u /= np.sqrt((u * u).sum(axis=1))[:, None]
-    ux, uy, uz = u[:, 0], u[:, 1], u[:, 2]
-    w = np.stack([y * uz - z * uy, z * ux - x * uz, x * uy - y * ux], axis=1)
-    return np.stack([u, w], axis=1)
-
-
-def _plane_basis_one(normal: np.ndarray) -> np.ndarray:
-    """:func:`_plane_basis` of one normal, in plain floats (same values)."""
-    if normal.shape[0] == 2:
-        return np.array([[-normal[1], normal[0]]])
-    x, y, z = (float(value) for value in normal)
-    ax, ay, az = abs(x), abs(y), abs(z)
-    # First axis of least |component| (np.argmin's tie rule).
-    if ax <= ay and ax <= az:
-        ux, uy, uz = 0.0, z, -y
-    elif ay <= az:
-        ux, uy, uz = -z, 0.0, x
-    else:
-        ux, uy, uz = y, -x, 0.0
-    norm = math.sqrt(ux * ux + uy * uy + uz * uz)
-    ux, uy, uz = ux / norm, uy / norm, uz / norm
-    return np.array(
-        [
-            [ux, uy, uz],
-            [y * uz - z * uy, z * ux - x * uz, x * uy - y * ux],
-        ]
-    )
-
-
-def _simplex_volumes(edges: np.ndarray) -> np.ndarray:
-    """Volumes :math:`|\\det E| / d!` of simplices, edges ``(T, d, d)``."""
-    if edges.shape[1] == 2:
-        return 0.5 * np.abs(
-            edges[:, 0, 0] * edges[:, 1, 1] - edges[:, 0, 1] * edges[:, 1, 0]
-        )
-    a, b, c = edges[:, 0], edges[:, 1], edges[:, 2]
-    det = (
-        a[:, 0] * (b[:, 1] * c[:, 2] - b[:, 2] * c[:, 1])
-        - a[:, 1] * (b[:, 0] * c[:, 2] - b[:, 2] * c[:, 0])
-        + a[:, 2] * (b[:, 0] * c[:, 1] - b[:, 1] * c[:, 0])
-    )
-    return np.abs(det) / 6.0
-
-
-def _cut_outer(
-    outer: _Outer, normal: np.ndarray, offset: float, eps: float
-) -> tuple[_Outer, np.ndarray] | None:
-    """Clip :math:`P_\\text{outer}` by :math:`\\{n^T x \\le o\\}`.
-
-    The kept vertices are those not beyond the plane (within ``eps`` of it
-    counts as on it); the new ones are the intersections of the plane with
-    the edges from a vertex inside to a vertex beyond. In 2D and 3D two
-    vertices of a polytope are the ends of an edge iff they share
-    ``d - 1`` supporting planes; only the planes of the vertices beyond
-    (the touched facets) can be shared with one of them, so the edges are
-    found among the vertices on those planes. Only the touched facets and
-    the new one are re-triangulated.
-
-    Returns:
-        ``(clipped, removed)`` where ``removed`` holds the vertices [m] of
-        the cut-off part :math:`P_\\text{outer} \\cap \\{n^T x \\ge o\\}`,
-        or ``None`` if no vertex is more than ``eps`` beyond the plane.
-
-    Raises:
-        GeometryError: If no vertex is inside (the plane would empty it),
-            or the incidence is inconsistent.
-    """
-    d = outer.vertices.shape[1]
-    V, W = outer.vertices, outer.planes
-    s = V @ normal - offset
-    beyond = s > eps
-    outer_index = np.flatnonzero(beyond)
-    if outer_index.size == 0:
-        return None
-    inside = s < -eps
-    on = ~beyond & ~inside
-    if not inside.any():
-        raise GeometryError(
-            "the new plane leaves no interior in the outer approximation"
-        )
-    m = outer.offsets.shape[0]
-    # Planes of the vertices beyond; the last entry is the -1 padding.
-    is_touched = np.zeros(m + 1, dtype=bool)
-    is_touched[W[outer_index]] = True
-    is_touched[m] = False
-    touched = np.flatnonzero(is_touched)
-    # Column of each touched plane; the last entry maps the -1 padding.
-    column = np.cumsum(is_touched) - 1
-    column[~is_touched] = -1
-    LW = column[W]  # (k, w)
-    candidate = np.flatnonzero(inside & (LW >= 0).any(axis=1))
-
-    def member(rows: np.ndarray) -> np.ndarray:
-        matrix = np.zeros((rows.size, touched.size))
-        local = LW[rows]
-        r, c = (local >= 0).nonzero()
-        matrix[r, local[r, c]] = 1.0
-        return matrix
-
-    inner_planes = member(candidate)
-    outer_planes = member(outer_index)
-    # Shared-plane counts: exact small integers from a BLAS product.
-    shared = inner_planes @ outer_planes.T
-    a, c = (shared > d - 1.5).nonzero()
-    ia, ib = candidate[a], outer_index[c]
-    si, sb = s[ia], s[ib]
-    crossing = V[ia] + (si / (si - sb))[:, None] * (V[ib] - V[ia])
-    kept_index = np.flatnonzero(~beyond)
-    nk, nc = kept_index.size, a.size
-    # Planes of the new vertices: the kept ones keep theirs (plus the new
-    # plane m if on it), a crossing has those common to its edge ends.
-    common_row, common_col = (inner_planes[a] * outer_planes[c]).nonzero()
-    common = np.bincount(common_row, minlength=nc)
-    kept_planes = W[kept_index]
-    degree = (kept_planes >= 0).sum(axis=1)
-    on_kept = on[kept_index]
-    width = max(
-        int((degree + on_kept).max(initial=0)),
-        int(common.max(initial=0)) + 1,
-    )
-    planes = np.full((nk + nc, width), -1)
-    span = min(width, W.shape[1])
-    planes[:nk, :span] = kept_planes[:, :span]
-    row = np.flatnonzero(on_kept)
-    planes[row, degree[row]] = m
-    planes[
-        nk + common_row,
-        np.arange(common_row.size) - _starts(common)[common_row],
-    ] = touched[common_col]
-    planes[nk + np.arange(nc), common] = m
-    # Drop planes on faces of dimension < d - 1 (fewer than d vertices).
-    keep = np.bincount(planes[planes >= 0], minlength=m + 1) >= d
-    renumber = np.full(m + 2, -1)  # the last entry maps the -1 padding
-    renumber[: m + 1][keep] = np.arange(int(keep.sum()))
-    normals = np.vstack([outer.normals, normal])
-    offsets = np.append(outer.offsets, offset)
-    bases = np.vstack([outer.bases, _plane_basis_one(normal)[None]])
-    if not keep.all():
-        planes = renumber[planes]
-        planes = -np.sort(-planes, axis=1)  # left-pack again
-        planes = planes[:, : max(int((planes >= 0).sum(axis=1).max()), 1)]
-        normals, offsets, bases = normals[keep], offsets[keep], bases[keep]
-    vertices = np.vstack([V[kept_index], crossing])
-    # Triangulation: keep the facets not touched, redo the others.
-    kept_tri = np.flatnonzero(~is_touched[outer.tri_facet])
-    renumber_vertex = np.full(V.shape[0], -1)
-    renumber_vertex[kept_index] = np.arange(nk)
-    old_triangles = renumber_vertex[outer.triangles[kept_tri]]
-    old_facets = renumber[outer.tri_facet[kept_tri]]
-    if (old_triangles < 0).any() or (old_facets < 0).any():
-        raise GeometryError(
-            "inconsistent outer incidence: a facet not touched by the cut "
-            "has a vertex beyond it"
-        )
-    redo = np.zeros(offsets.size + 1, dtype=bool)  # last: the padding
-    redo[renumber[np.append(touched, m)]] = True
-    redo[-1] = False
-    pair_vertex, slot = redo[planes].nonzero()
-    new_triangles, new_facets = _facet_fans(
-        vertices, pair_vertex, planes[pair_vertex, slot], bases
-    )
-    tri_facet = np.concatenate([old_facets, new_facets])
-    order = np.argsort(tri_facet, kind="stable")
-    clipped = _Outer(
-        vertices,
-        normals,
-        offsets,
-        planes,
-        bases,
-        outer.apex,
-        np.vstack([old_triangles, new_triangles])[order],
-        tri_facet[order],
-        np.concatenate(
-            [
-                outer.simplex_volumes[kept_tri],
-                _simplex_volumes(vertices[new_triangles] - outer.apex),
-            ]
-        )[order],
-        fresh=np.concatenate([row, nk + np.arange(nc)]),
-        new_plane=int(renumber[m]),
-    )
-    removed = np.vstack([V[~inside], crossing])
-    return clipped, removed
-
-
-def _cap_volumes(
-    outer: _Outer, normals: np.ndarray, offsets: np.ndarray, eps: float
-) -> np.ndarray:
-    """Volumes [m^3] of the uncertainty volumes of several planes at once.
-
-    For each plane ``j``, :math:`\\nu_j = P_\\text{outer} \\cap
-    \\{n_j^T x \\ge o_j\\}`.
-
-    Each simplex of the outer triangulation with a vertex beyond the plane
-    is cut analytically; they are found as the simplices of the facets of
-    the vertices beyond (all of them if the apex is beyond). With
-    :math:`s_i = n^T v_i - o` at its vertices sorted decreasingly, ``k``
-    of them beyond (:math:`s_i > \\text{eps}`, the others clamped to
-    :math:`\\le 0`) and :math:`t_{ij} = s_i / (s_i - s_j) \\in [0, 1]` the
-    position of the crossing on edge ``ij``, the fraction of the simplex
-    beyond the plane is, in 3D,
-
-    .. math::
-
-        k = 1: t_{01} t_{02} t_{03}, \\qquad
-        k = 3: 1 - t_{30} t_{31} t_{32}, \\\\
-        k = 2: t_{02} t_{03} (1 - t_{13}) + t_{02} t_{13} (1 - t_{12})
-               + t_{12} t_{13}
-
-    (the ``k = 2`` part is a prism cut into three tetrahedra), and in 2D
-    :math:`t_{01} t_{02}` for ``k = 1`` and :math:`1 - t_{20} t_{21}` for
-    ``k = 2``. Every denominator is at least ``eps``: no cancellation.
-
-    Args:
-        outer: Outer approximation with its triangulation.
-        normals: Plane normals, shape ``(q, d)``.
-        offsets: Plane offsets [m], shape ``(q,)``.
-        eps: Distance [m] under which a vertex is on the plane.
-
-    Returns:
-        Volumes, shape ``(q,)``; exactly 0 when no vertex is beyond.
-    """
-    q = offsets.shape[0]
-    volumes = np.zeros(q)
-    if q == 0:
-        return volumes
-    d = normals.shape[1]
-    m = outer.offsets.shape[0]
-    heights = outer.vertices @ normals.T - offsets  # (k, q)
-    apex = outer.apex @ normals.T - offsets  # (q,)
-    vertex, plane = np.nonzero(heights > eps)
-    facets = outer.planes[vertex]  # (P, w)
-    valid = facets >= 0
-    codes = [(plane[:, None] * m + facets)[valid]]
-    whole = np.flatnonzero(apex > eps)
-    if whole.size:
-        codes.append((whole[:, None] * m + np.arange(m)).reshape(-1))
-    code = np.concatenate(codes) if len(codes) > 1 else codes[0]
-    if code.size == 0:
-        return volumes
-    if q * m <= _CODE_MASK_SIZE:
-        # Sorted unique codes by marking (np.unique sorts).
-        mark = np.zeros(q * m, dtype=bool)
-        mark[code] = True
-        code = np.flatnonzero(mark)
-    else:
-        code = np.unique(code)
-    plane, facet = code // m, code % m
-    low = outer.facet_start[facet]
-    size = outer.facet_start[facet + 1] - low
-    shift = np.repeat(low - _starts(size), size)
-    simplex = np.arange(shift.size) + shift
-    plane = np.repeat(plane, size)
-    H = np.empty((simplex.size, d + 1))
-    H[:, 0] = apex[plane]
-    H[:, 1:] = heights[outer.triangles[simplex], plane[:, None]]
-    count = (H > eps).sum(axis=1)
-    full = count == d + 1
-    full_plane = plane[full]
-    full_volume = outer.simplex_volumes[simplex[full]]
-    part = (count > 0) & ~full
-    simplex, plane, k = simplex[part], plane[part], count[part]
-    if simplex.size == 0:
-        return np.bincount(full_plane, weights=full_volume, minlength=q)
-    S = -np.sort(-H[part], axis=1)  # (K, d + 1) decreasing
-    S = np.where(S > eps, S, np.minimum(S, 0.0))
-    fraction = np.zeros(k.size)
-
-    def t(rows: np.ndarray, i: int, j: int) -> np.ndarray:
-        si = rows[:, i]
-        return si / (si - rows[:, j])
-
-    one = k == 1
-    rows = S[one]
-    product = t(rows, 0, 1)
-    for j in range(2, d + 1):
-        product = product * t(rows, 0, j)
-    fraction[one] = product
-    last = k == d
-    rows = S[last]
-    product = t(rows, d, 0)
-    for j in range(1, d):
-        product = product * t(rows, d, j)
-    fraction[last] = 1.0 - product
-    if d == 3:
-        two = k == 2
-        rows = S[two]
-        t02, t03 = t(rows, 0, 2), t(rows, 0, 3)
-        t12, t13 = t(rows, 1, 2), t(rows, 1, 3)
-        fraction[two] = (
-            t02 * t03 * (1.0 - t13) + t02 * t13 * (1.0 - t12) + t12 * t13
-        )
-    # One pass in the same order as two np.add.at calls (same rounding).
-    return np.bincount(
-        np.concatenate([full_plane, plane]),
-        weights=np.concatenate(
-            [full_volume, outer.simplex_volumes[simplex] * fraction]
-        ),
-        minlength=q,
-    )
-
-
 class RecursiveProjection3D:
     """Inner and outer polyhedral approximations of a convex region.
 
@@ -630,10 +165,9 @@ class RecursiveProjection3D:
         coplanar_tol: Distance [m] below which a point is on a plane:
             merges near-coplanar inner triangles, and a vertex within it of
             a cutting plane is on the plane.
-        normal_tol: Largest component-wise difference of two unit normals
-            (dimensionless) for two inner facets to be the same facet across
-            iterations (their offsets must also agree within
-            ``coplanar_tol``).
+        normal_tol: Kept for compatibility (dimensionless, unused): inner
+            facets used to be matched across iterations by their planes;
+            they now keep an id while they exist.
         flat_tol: Width [m] under which the support points are flat.
         support_tol: Inconsistency [m] of the oracle above which a warning
             is logged (a returned point beyond an earlier plane, or below a
@@ -703,14 +237,17 @@ class RecursiveProjection3D:
         for direction in directions:
             self._query(self._unit(direction, "init_directions"))
         self._ensure_full_dimension()
-        self._inner_hull: ConvexHull | None = None
-        self._merge_state: _MergeState | None = None
+        #: Rebuilds from scratch after an incremental update failed.
+        self.fallbacks: dict[str, int] = {"inner": 0, "outer": 0}
+        # The face with the largest uncertainty volume and that volume
+        # [m^3], kept by _refresh.
+        self._best_face = 0
+        self._best_value = 0.0
+        self._hull: IncrementalHull | PlanarHull = self._new_hull()
         self._inner_cache: Polyhedron | None = None
         self._outer_cache: Polyhedron | None = None
-        self._nu_volumes = np.zeros(0)
-        self._center = np.zeros(self._d)
-        self._update_inner_hull()
-        self._outer = self._rebuild_outer()
+        self._outer: OuterApproximation | PlanarOuter = self._rebuild_outer()
+        self._nu = np.full(self._hull.capacity, -1.0)
         self._recompute_all_caps()
         self.timings["init"] = time.perf_counter() - start
 
@@ -748,30 +285,20 @@ class RecursiveProjection3D:
         :meth:`uncertainty_volumes`.
         """
         if self._inner_cache is None:
-            self._inner_cache = Polyhedron(
-                self._facet_normals,
-                self._facet_offsets,
-                self._inner_vertices,
-                _volume=self._inner_volume,
-            )
+            self._inner_cache = self._hull.polyhedron()
         return self._inner_cache
 
     @property
     def outer(self) -> Polyhedron:
         """Outer approximation :math:`\\bigcap_k\\{d_k^T c \\le o_k\\}`."""
         if self._outer_cache is None:
-            self._outer_cache = Polyhedron(
-                self._outer.normals,
-                self._outer.offsets,
-                self._outer.vertices,
-                _volume=self._outer.volume,
-            )
+            self._outer_cache = self._outer.polyhedron()
         return self._outer_cache
 
     @property
     def inner_volume(self) -> float:
         """:math:`V(P_\\text{inner})` [m^3]."""
-        return self._inner_volume
+        return self._hull.volume
 
     @property
     def outer_volume(self) -> float:
@@ -781,24 +308,26 @@ class RecursiveProjection3D:
     @property
     def gap(self) -> float:
         """:math:`V(P_\\text{outer}) - V(P_\\text{inner})` [m^3]."""
-        return self._outer.volume - self._inner_volume
+        return self._outer.volume - self._hull.volume
 
     @property
     def relative_gap(self) -> float:
         """Gap relative to the inner volume (dimensionless)."""
-        return self.gap / self._inner_volume
+        return self.gap / self._hull.volume
 
     @property
     def converged(self) -> bool:
         """True when no inner facet has a positive uncertainty volume."""
-        return not np.any(self._nu_volumes > 0.0)
+        return not self._best_value > 0.0
 
     def uncertainty_volumes(self) -> UncertaintyVolumes:
         """Cached :math:`V(\\nu(F))` of each inner facet (read-only copy)."""
+        self._refresh(np.flatnonzero(self._stale))
+        ids = self._hull.face_ids()
         return UncertaintyVolumes(
-            self._facet_normals.copy(),
-            self._facet_offsets.copy(),
-            self._nu_volumes.copy(),
+            self._hull.normals[ids].copy(),
+            self._hull.offsets[ids].copy(),
+            self._nu[ids].copy(),
         )
 
     def recompute_uncertainty_volumes(self) -> UncertaintyVolumes:
@@ -810,22 +339,20 @@ class RecursiveProjection3D:
         (Chebyshev centre, qhull, cddlib fallback); a set without interior
         has volume 0. Meant for testing.
         """
-        volumes = np.zeros(self._facet_offsets.shape[0])
-        for i, (n, o) in enumerate(
-            zip(self._facet_normals, self._facet_offsets, strict=True)
-        ):
+        inner = self.inner
+        outer = self.outer
+        volumes = np.zeros(inner.b.shape[0])
+        for i, (n, o) in enumerate(zip(inner.A, inner.b, strict=True)):
             try:
                 cap = polyhedron_from_halfspaces(
-                    np.vstack([self._outer.normals, -n]),
-                    np.append(self._outer.offsets, -o),
+                    np.vstack([outer.A, -n]),
+                    np.append(outer.b, -o),
                     interior_tol=self.coplanar_tol,
                 )
             except EmptyRegionError:
                 continue
             volumes[i] = cap.volume
-        return UncertaintyVolumes(
-            self._facet_normals.copy(), self._facet_offsets.copy(), volumes
-        )
+        return UncertaintyVolumes(inner.A.copy(), inner.b.copy(), volumes)
 
     # -- iteration ------------------------------------------------------------
 
@@ -848,28 +375,31 @@ class RecursiveProjection3D:
             if self.converged:
                 logger.debug("step(): all uncertainty volumes are zero")
                 return
-            unit = self._facet_normals[int(np.argmax(self._nu_volumes))]
+            unit = self._hull.planes[self._best_face, : self._d].copy()
         else:
             unit = self._unit(direction, "direction")
-        _, offset, relaxed = self._query(unit)
+        point, offset, relaxed = self._query(unit)
 
         start = time.perf_counter()
+        full = self._full_check()
+        change = self._add_to_hull(point)
+        rebuilt = change is None
         removed: np.ndarray | None = None
         if relaxed:
             self._outer = self._rebuild_outer()
+            rebuilt = True
         else:
             old_volume = self._outer.volume
             try:
-                result = _cut_outer(
-                    self._outer, unit, offset, self.coplanar_tol
-                )
-                if result is not None:
-                    self._check_outer(
-                        result[0],
+                removed = self._outer.clip(unit, offset, self.coplanar_tol)
+                if removed is not None or full:
+                    self._outer.check(
+                        self._pts,
+                        self.support_tol,
                         old_volume,
-                        full=self.iterations % _FULL_CHECK_PERIOD == 0,
+                        self.volume_rtol,
+                        full=full,
                     )
-                    self._outer, removed = result
             except GeometryError as exn:
                 logger.warning(
                     "incremental outer update inconsistent (%s); "
@@ -877,41 +407,44 @@ class RecursiveProjection3D:
                     exn,
                     self._count,
                 )
+                self.fallbacks["outer"] += 1
                 self._outer = self._rebuild_outer()
-                relaxed = True  # every cached volume is stale
-        self._outer_cache = None
-        old_normals = self._facet_normals
-        old_offsets = self._facet_offsets
-        old_volumes = self._nu_volumes
-        self._update_inner_hull()
+                removed = None
+                rebuilt = True  # every cached volume is stale
+        if removed is not None or rebuilt:
+            self._outer_cache = None
+        if full and isinstance(self._hull, IncrementalHull):
+            self._hull.check(self.support_tol)
         self.timings["hull"] += time.perf_counter() - start
 
         start = time.perf_counter()
-        match = self._match_facets(old_normals, old_offsets)
-        stale = match < 0
-        if relaxed:
-            stale[:] = True
-        volumes = np.where(stale, 0.0, old_volumes[match])
-        if removed is not None and not relaxed:
-            # nu(F) is cut iff the removed part R = P_outer_old beyond the
-            # new plane reaches beyond F's plane: a vertex of R beyond it.
-            kept = np.flatnonzero(~stale)
-            reach = (
-                removed @ self._facet_normals[kept].T
-                - (self._facet_offsets[kept])
-            )
-            stale[kept[(reach > self.coplanar_tol).any(axis=0)]] = True
+        if self._d == 2 or rebuilt or change is None:
+            self._nu = np.full(self._hull.capacity, -1.0)
+            self._stale = np.zeros(self._hull.capacity, dtype=bool)
+            new = self._hull.face_ids()
+        else:
+            self._fit_cache()
+            nu, stale = self._nu, self._stale
+            nu[change.removed] = -1.0
+            stale[change.removed] = False
+            new = change.changed
+            nu[new] = -1.0
+            stale[new] = False
+            if removed is not None:
+                # nu(F) is cut iff the removed part R = P_outer_old beyond
+                # the new plane reaches beyond F's plane: a vertex of R
+                # beyond it. A face with nu(F) = 0 stays at 0.
+                end = self._hull.face_end
+                homogeneous = np.ones((removed.shape[0], self._d + 1))
+                homogeneous[:, :-1] = removed
+                reach = plane_heights(self._hull.planes[:end], homogeneous)
+                stale[:end] |= (reach.max(axis=0) > self.coplanar_tol) & (
+                    nu[:end] > 0.0
+                )
         self.timings["invalidate"] += time.perf_counter() - start
 
         start = time.perf_counter()
-        index = np.flatnonzero(stale)
-        volumes[index] = _cap_volumes(
-            self._outer,
-            self._facet_normals[index],
-            self._facet_offsets[index],
-            self.coplanar_tol,
-        )
-        self._nu_volumes = volumes
+        self._refresh(new)
         self.timings["volume"] += time.perf_counter() - start
 
         self.iterations += 1
@@ -919,7 +452,7 @@ class RecursiveProjection3D:
             ProjectionRecord(
                 self.iterations,
                 self.support_calls,
-                self._inner_volume,
+                self._hull.volume,
                 self._outer.volume,
             )
         )
@@ -1079,16 +612,16 @@ class RecursiveProjection3D:
             EmptyRegionError: If the support points stay flat.
         """
         for _ in range(self._d):
-            width, normal = _thickness(self._pts)
+            width, normal = thickness(self._pts)
             if width > self.flat_tol:
                 return
             self._query(normal)
             self._query(-normal)
-            new_width, _ = _thickness(self._pts)
+            new_width, _ = thickness(self._pts)
             if new_width <= width + self.flat_tol:
                 break
         points = self._pts
-        width, normal = _thickness(points)
+        width, normal = thickness(points)
         if width <= self.flat_tol:
             raise EmptyRegionError(
                 f"the region is flat or degenerate: the {points.shape[0]} "
@@ -1098,178 +631,114 @@ class RecursiveProjection3D:
                 f"{self._d}D interior"
             )
 
-    def _update_inner_hull(self) -> None:
-        """Add the new support points to the inner hull (qhull incremental).
+    def _full_check(self) -> bool:
+        """Whether this step checks everything (iterations ``32 * 2^k``)."""
+        i = self.iterations
+        return i >= _FULL_CHECK_START and i & (i - 1) == 0
 
-        Falls back to a hull from scratch if the incremental update fails.
+    def _new_hull(self) -> IncrementalHull | PlanarHull:
+        """Inner hull of all support points from scratch (qhull)."""
+        if self._d == 2:
+            return PlanarHull.from_points(self._pts.copy(), self.coplanar_tol)
+        return IncrementalHull.from_points(self._pts.copy(), self.coplanar_tol)
+
+    def _add_to_hull(self, point: np.ndarray) -> HullChange | None:
+        """Add the newest support point to the inner hull.
+
+        Returns:
+            The faces removed and changed (both empty when the point is
+            within ``coplanar_tol`` of the hull), or ``None`` when the
+            incremental update met a degenerate configuration and the hull
+            was rebuilt from scratch (every face is new).
         """
-        points = self._pts
-        hull = self._inner_hull
-        try:
-            if hull is None:
-                raise QhullError("no hull yet")
-            hull.add_points(points[hull.points.shape[0] :] - self._center)
-        except QhullError:
-            self._center = points.mean(axis=0)
-            hull = ConvexHull(points - self._center, incremental=True)
-            self._merge_state = None
-        self._inner_hull = hull
-        merged = _merge_triangles(
-            hull, self._center, self.coplanar_tol, self._merge_state
-        )
-        self._merge_state = merged.state
-        self._facet_normals = merged.normals
-        self._facet_offsets = merged.offsets
-        self._inner_vertices = merged.vertices
-        self._inner_volume = merged.volume
         self._inner_cache = None
-
-    def _match_facets(
-        self, old_normals: np.ndarray, old_offsets: np.ndarray
-    ) -> np.ndarray:
-        """Index of the same (unchanged) old facet for each facet, or -1.
-
-        Two facets are the same when their offsets agree within
-        ``coplanar_tol`` and their normals within ``normal_tol``; candidates
-        are found by binary search on the sorted old offsets.
-        """
-        count = self._facet_offsets.shape[0]
-        match = np.full(count, -1)
-        if old_offsets.shape[0] == 0:
-            return match
-        order = np.argsort(old_offsets)
-        sorted_offsets = old_offsets[order]
-        low = np.searchsorted(
-            sorted_offsets, self._facet_offsets - self.coplanar_tol, "left"
-        )
-        high = np.searchsorted(
-            sorted_offsets, self._facet_offsets + self.coplanar_tol, "right"
-        )
-        for shift in range(int((high - low).max(initial=0))):
-            todo = np.flatnonzero((match < 0) & (low + shift < high))
-            if todo.size == 0:
-                break
-            candidate = order[low[todo] + shift]
-            same = (
-                np.abs(self._facet_normals[todo] - old_normals[candidate])
-                <= self.normal_tol
-            ).all(axis=1)
-            match[todo[same]] = candidate[same]
-        return match
+        try:
+            change = self._hull.add(self._count - 1, point)
+        except DegenerateUpdate as exn:
+            logger.debug(
+                "incremental inner hull: %s; rebuilding from %d points",
+                exn,
+                self._count,
+            )
+            self.fallbacks["inner"] += 1
+            self._hull = self._new_hull()
+            return None
+        if change is None:
+            empty = np.zeros(0, dtype=np.int64)
+            return HullChange(removed=empty, changed=empty)
+        return change
 
     def _recompute_all_caps(self) -> None:
-        self._nu_volumes = _cap_volumes(
-            self._outer,
-            self._facet_normals,
-            self._facet_offsets,
-            self.coplanar_tol,
-        )
+        """:math:`V(\\nu(F))` of every inner face."""
+        self._nu = np.full(self._hull.capacity, -1.0)
+        self._stale = np.zeros(self._hull.capacity, dtype=bool)
+        self._refresh(self._hull.face_ids())
 
-    def _rebuild_outer(self) -> _Outer:
+    def _fit_cache(self) -> None:
+        """Grow the cache arrays to the hull's face capacity."""
+        size = self._hull.capacity
+        if self._nu.shape[0] < size:
+            nu = np.full(size, -1.0)
+            nu[: self._nu.shape[0]] = self._nu
+            stale = np.zeros(size, dtype=bool)
+            stale[: self._stale.shape[0]] = self._stale
+            self._nu, self._stale = nu, stale
+
+    def _refresh(self, faces: np.ndarray) -> None:
+        """Compute :math:`V(\\nu)` of ``faces`` and of stale faces that matter.
+
+        A stale value (of a face whose uncertainty volume a cut changed)
+        is an upper bound of the true one: cuts only shrink
+        :math:`\\nu(F)`. Computing the stale faces whose bound is at least
+        the largest up-to-date value (before ``faces``) is then enough for
+        the largest value to be up to date, so that :meth:`step` selects
+        the same facet as with every value recomputed (lazy evaluation).
+
+        Args:
+            faces: Face ids without a value (new or moved), which are
+                computed whatever their size.
+        """
+        nu, stale = self._nu, self._stale
+        if stale.any():
+            # The faces in ``faces`` are not stale: the two sets are
+            # disjoint.
+            best = float(np.max(nu, where=~stale, initial=-1.0))
+            faces = np.concatenate(
+                [faces, np.flatnonzero(stale & (nu >= best))]
+            )
+        if faces.size:
+            nu[faces] = cap_volumes(
+                self._outer,
+                self._hull.planes[faces],
+                self._hull.anchors(faces),
+                self.coplanar_tol,
+            )
+            stale[faces] = False
+        # The facet Algorithm 1 queries next: its value is up to date.
+        self._best_face = int(np.argmax(nu))
+        self._best_value = float(nu[self._best_face])
+
+    def _rebuild_outer(self) -> OuterApproximation | PlanarOuter:
         """Outer approximation from all planes (qhull, cddlib fallback).
 
         Raises:
             GeometryError: If the planes are unbounded or the result is
                 inconsistent with the support points.
         """
-        normals = self._dirs.copy()
-        offsets = self._offs.copy()
+        kind = PlanarOuter if self._d == 2 else OuterApproximation
         try:
-            poly = polyhedron_from_halfspaces(
-                normals,
-                offsets,
-                interior_point=self._pts.mean(axis=0),
+            outer = kind.from_halfspaces(
+                self._dirs.copy(),
+                self._offs.copy(),
+                self._pts.mean(axis=0),
             )
         except GeometryError as exn:
             raise GeometryError(
                 "the query directions do not bound the region (or vertex "
                 f"enumeration failed): {exn}"
             ) from exn
-        vertices = poly.vertices
-        # Incidence at the enumeration's own accuracy: vertices of nearly
-        # parallel planes are only known to about 1e-8 m.
-        incidence = np.abs(vertices @ normals.T - offsets) <= HALFSPACE_TOL
-        facet = incidence.sum(axis=0) >= self._d
-        outer = _Outer.build(
-            vertices,
-            normals[facet],
-            offsets[facet],
-            incidence[:, facet],
-            self._pts.mean(axis=0),
+        outer.check(
+            self._pts, self.support_tol, np.inf, self.volume_rtol, full=True
         )
-        # The facet fans rely on the incidence: cross-check with qhull, up
-        # to a relative error and a shell of SHELL_TOL over the surface
-        # (small regions: the vertices are only known to ~1e-8 m).
-        surface = 6.0 * poly.volume ** (2.0 / 3.0)  # of the same-volume cube
-        allowed = self.volume_rtol * poly.volume + SHELL_TOL * surface
-        if not abs(outer.volume - poly.volume) <= allowed:
-            raise GeometryError(
-                f"inconsistent outer volume: {outer.volume:.9g} m^3 from the "
-                f"facet fans, {poly.volume:.9g} m^3 from qhull"
-            )
-        self._check_outer(outer, np.inf)
+        self._outer_cache = None
         return outer
-
-    def _check_outer(
-        self, outer: _Outer, old_volume: float, full: bool = True
-    ) -> None:
-        """Check an outer approximation against the known facts.
-
-        All support points are inside, every vertex satisfies every plane
-        and lies on the planes its incidence says (within ``support_tol``),
-        and the volume did not grow (within ``volume_rtol``).
-
-        Unless ``full``, ``outer`` is the clip of an approximation that
-        passed, and only what the clip changed is checked against all
-        planes: the new support point, the new vertices (``outer.fresh``),
-        and everything against the new plane. The incidence of every
-        vertex is checked either way (linear).
-
-        Raises:
-            GeometryError: On the first failed check.
-        """
-        normals, offsets = outer.normals, outer.offsets
-        vertices = outer.vertices
-        if full or outer.fresh is None:
-            excess = float((self._pts @ normals.T - offsets).max())
-            violation = float((vertices @ normals.T - offsets).max())
-        else:
-            excess = float((self._pts[-1] @ normals.T - offsets).max())
-            violation = float(
-                (vertices[outer.fresh] @ normals.T - offsets).max(initial=0)
-            )
-            new = outer.new_plane
-            if new >= 0:
-                excess = max(
-                    excess,
-                    float((self._pts @ normals[new] - offsets[new]).max()),
-                )
-                violation = max(
-                    violation,
-                    float((vertices @ normals[new] - offsets[new]).max()),
-                )
-        if excess > self.support_tol:
-            raise GeometryError(
-                f"a support point is {excess:.3g} m outside the outer "
-                "approximation"
-            )
-        if violation > self.support_tol:
-            raise GeometryError(
-                f"an outer vertex violates a plane by {violation:.3g} m"
-            )
-        planes = outer.planes
-        on = planes >= 0
-        residual = (
-            np.einsum("kx,kwx->kw", vertices, normals[planes])
-            - offsets[planes]
-        )
-        drift = float(np.abs(residual[on]).max(initial=0.0))
-        if drift > self.support_tol:
-            raise GeometryError(
-                f"an outer vertex is {drift:.3g} m off a plane it is on"
-            )
-        if not outer.volume <= old_volume * (1.0 + self.volume_rtol):
-            raise GeometryError(
-                f"the outer volume grew from {old_volume:.6g} to "
-                f"{outer.volume:.6g} m^3"
-            )

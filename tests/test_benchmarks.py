@@ -66,6 +66,12 @@ EXPECTED = {
         "trends.decreasing_in_vertices",
         "sweep_time_s",
     ],
+    "bench_geometry": [
+        f"{case}.{gap}.{key}"
+        for case in ("paper", "grasp", "stairs")
+        for gap in ("gap_1pct", "gap_01pct")
+        for key in ("ratio_wall", "ratio_cpu", "wall_s", "socp_wall_s")
+    ],
     "bench_batch": [
         "throughput_per_s.plain",
         "throughput_per_s.dask_2",

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import ConvexHull, QhullError
 
-from robust_region import polyhedron as poly
+from robust_region import cdd_backend, conversions, polytope
 from robust_region.exceptions import (
     EmptyRegionError,
     GeometryError,
@@ -300,11 +300,11 @@ def test_given_interior_point():
 def test_cdd_matches_qhull():
     points = random_polytope(3, 30)
     P = polyhedron_from_vertices(points)
-    A, b, V = poly._cdd_vertices_to_halfspaces(points, 1e-9)
+    A, b, V = cdd_backend.vertices_to_halfspaces(points, 1e-9)
     assert same_halfspaces(A, b, P.A, P.b, 1e-9)
     assert sorted_rows(V).tolist() == sorted_rows(P.vertices).tolist()
-    assert poly._facet_volume(A, b, V, 1e-9) == pytest.approx(P.volume)
-    V2 = poly._cdd_halfspaces_to_vertices(P.A, P.b)
+    assert polytope.facet_volume(A, b, V, 1e-9) == pytest.approx(P.volume)
+    V2 = cdd_backend.halfspaces_to_vertices(P.A, P.b)
     assert np.allclose(
         sorted_rows(V2, 6), sorted_rows(P.vertices, 6), atol=1e-6
     )
@@ -312,13 +312,13 @@ def test_cdd_matches_qhull():
 
 def test_missing_vertex_from_qhull_is_detected(monkeypatch, caplog):
     P = polyhedron_from_vertices(random_polytope(4, 30))
-    real = poly._qhull_halfspaces
+    real = conversions._qhull_halfspaces
 
     def drop_one(A, b, center):
         return real(A, b, center)[1:]  # a silently missing vertex
 
-    monkeypatch.setattr(poly, "_qhull_halfspaces", drop_one)
-    with caplog.at_level(logging.WARNING, logger="robust_region.polyhedron"):
+    monkeypatch.setattr(conversions, "_qhull_halfspaces", drop_one)
+    with caplog.at_level(logging.WARNING, logger="robust_region.conversions"):
         Q = polyhedron_from_halfspaces(P.A, P.b)
     assert "trying cddlib" in caplog.text
     assert "vertices are missing" in caplog.text
@@ -332,14 +332,14 @@ def test_qhull_failure_falls_back_to_cdd(monkeypatch, caplog):
     def fail(*args, **kwargs):
         raise QhullError("QH6154 simulated failure")
 
-    monkeypatch.setattr(poly, "_qhull_halfspaces", fail)
-    with caplog.at_level(logging.WARNING, logger="robust_region.polyhedron"):
+    monkeypatch.setattr(conversions, "_qhull_halfspaces", fail)
+    with caplog.at_level(logging.WARNING, logger="robust_region.conversions"):
         Q = polyhedron_from_halfspaces(P.A, P.b)
     assert "trying cddlib" in caplog.text
     assert Q.volume == pytest.approx(P.volume, rel=1e-9)
 
-    monkeypatch.setattr(poly, "_merged_hull", fail)
-    with caplog.at_level(logging.WARNING, logger="robust_region.polyhedron"):
+    monkeypatch.setattr(conversions, "_merged_hull", fail)
+    with caplog.at_level(logging.WARNING, logger="robust_region.conversions"):
         R = polyhedron_from_vertices(P.vertices)
     assert "qhull failed" in caplog.text
     assert R.volume == pytest.approx(P.volume, rel=1e-9)
@@ -348,13 +348,17 @@ def test_qhull_failure_falls_back_to_cdd(monkeypatch, caplog):
 
 def test_both_backends_wrong_raises(monkeypatch):
     P = polyhedron_from_vertices(random_polytope(6, 30))
-    real_qhull = poly._qhull_halfspaces
-    real_cdd = poly._cdd_halfspaces_to_vertices
+    real_qhull = conversions._qhull_halfspaces
+    real_cdd = cdd_backend.halfspaces_to_vertices
     monkeypatch.setattr(
-        poly, "_qhull_halfspaces", lambda A, b, c: real_qhull(A, b, c)[1:]
+        conversions,
+        "_qhull_halfspaces",
+        lambda A, b, c: real_qhull(A, b, c)[1:],
     )
     monkeypatch.setattr(
-        poly, "_cdd_halfspaces_to_vertices", lambda A, b: real_cdd(A, b)[1:]
+        cdd_backend,
+        "halfspaces_to_vertices",
+        lambda A, b: real_cdd(A, b)[1:],
     )
     with pytest.raises(GeometryError, match="vertices are missing"):
         polyhedron_from_halfspaces(P.A, P.b)

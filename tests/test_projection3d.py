@@ -15,6 +15,7 @@ from robust_region.exceptions import (
     GeometryError,
     InvalidInputError,
 )
+from robust_region.outer_approximation import OuterApproximation
 from robust_region.polyhedron import (
     polyhedron_from_vertices,
     symmetric_difference,
@@ -355,40 +356,35 @@ def test_custom_init_directions():
 
 
 def test_inconsistent_incremental_outer_is_rebuilt(monkeypatch, caplog):
-    from robust_region import projection3d as p3
-
     M, center = random_ellipsoid(9)
     rp = RecursiveProjection3D(ellipsoid_oracle(M, center))
-    real = p3._cut_outer
+    real = OuterApproximation.clip
 
-    def corrupt(outer, normal, offset, eps):
-        result = real(outer, normal, offset, eps)
-        if result is None:
-            return None
-        clipped, removed = result
-        clipped.vertices = clipped.vertices * 0.5  # silently wrong
-        return clipped, removed
+    def corrupt(self, normal, offset, eps):
+        removed = real(self, normal, offset, eps)
+        if removed is not None:
+            self.vertices[self.fresh] *= 0.5  # silently wrong
+        return removed
 
-    monkeypatch.setattr(p3, "_cut_outer", corrupt)
+    monkeypatch.setattr(OuterApproximation, "clip", corrupt)
     with caplog.at_level(logging.WARNING, logger="robust_region.projection3d"):
         for _ in range(5):
             rp.step()
     assert caplog.text.count("rebuilding from all") == 5  # every time
+    assert rp.fallbacks["outer"] == 5
     assert np.all(rp.outer.contains(rp.points, tol=1e-9))
     check_cache(rp)
 
 
 def test_rebuild_failure_raises(monkeypatch):
-    from robust_region import projection3d as p3
-
     M, center = random_ellipsoid(10)
     rp = RecursiveProjection3D(ellipsoid_oracle(M, center))
 
     def broken(*args, **kwargs):
         raise GeometryError("simulated inconsistency")
 
-    monkeypatch.setattr(p3, "_cut_outer", broken)
-    monkeypatch.setattr(p3, "polyhedron_from_halfspaces", broken)
+    monkeypatch.setattr(OuterApproximation, "clip", broken)
+    monkeypatch.setattr(OuterApproximation, "from_halfspaces", broken)
     with pytest.raises(GeometryError, match="simulated inconsistency"):
         rp.step()
 
