@@ -82,6 +82,7 @@ from posegen.meshes import (  # noqa: E402
 from posegen.problem import (  # noqa: E402
     DEFAULT_COLLISION_GEOMETRY,
     DEFAULT_CONE_SIDES,
+    Formulation,
     contact_stance,
     targets_environment,
 )
@@ -831,6 +832,34 @@ def _worst_penetration(verification: Any) -> float | None:
     return max(values) if values else None
 
 
+def build_scenario_problem(
+    scenario: SuiteScenario,
+    robust: bool,
+    *,
+    formulation: Formulation = "region",
+    collision_geometry: str = DEFAULT_COLLISION_GEOMETRY,
+) -> Any:
+    """The suite's posture problem of a scenario (static or robust).
+
+    Collisions on, ``half_sitting`` reference, the default environment
+    with a floor, the scenario's force limit; the robust posture uses the
+    scenario's G in ``formulation`` (``"region"``, eq. 37, or
+    ``"direct"``, eq. 38).
+    """
+    return build_posture_problem(
+        load_robot(scenario.robot),
+        scenario.targets,
+        accelerations=scenario.accelerations if robust else None,
+        formulation=formulation,
+        collisions=True,
+        reference="half_sitting",
+        environment=None,
+        ground=True,
+        collision_geometry=collision_geometry,
+        force_limit=scenario.force_limit,
+    )
+
+
 def solve_scenario(
     scenario: SuiteScenario,
     robust: bool,
@@ -866,19 +895,10 @@ def solve_scenario(
     if robust and scenario.gm is None:
         record["reason"] = "no robust G at the witness"
         return record
-    robot = load_robot(scenario.robot)
     start = time.perf_counter()
     try:
-        problem = build_posture_problem(
-            robot,
-            scenario.targets,
-            accelerations=scenario.accelerations if robust else None,
-            collisions=True,
-            reference="half_sitting",
-            environment=None,
-            ground=True,
-            collision_geometry=collision_geometry,
-            force_limit=scenario.force_limit,
+        problem = build_scenario_problem(
+            scenario, robust, collision_geometry=collision_geometry
         )
         solution = solve_posture(problem, **ipopt_options)
     except PostureSolveError as error:

@@ -70,7 +70,6 @@ from common import (  # noqa: E402
 
 from posegen import (  # noqa: E402
     PostureSolveError,
-    build_posture_problem,
     solve_posture,
 )
 from posegen.metrics import (  # noqa: E402
@@ -79,7 +78,6 @@ from posegen.metrics import (  # noqa: E402
     reference_regions,
 )
 from posegen.problem import (  # noqa: E402
-    DEFAULT_COLLISION_GEOMETRY,
     Formulation,
 )
 from posegen.verify import verify_posture  # noqa: E402
@@ -218,20 +216,10 @@ def _solve_mode(
         "wall_time_s": None,
         "verify_time_s": None,
     }
-    robot = posture_suite.load_robot(scenario.robot)
     start = time.perf_counter()
     try:
-        problem = build_posture_problem(
-            robot,
-            scenario.targets,
-            accelerations=scenario.accelerations if robust else None,
-            formulation=formulation,
-            collisions=True,
-            reference="half_sitting",
-            environment=None,
-            ground=True,
-            collision_geometry=DEFAULT_COLLISION_GEOMETRY,
-            force_limit=scenario.force_limit,
+        problem = posture_suite.build_scenario_problem(
+            scenario, robust, formulation=formulation
         )
         solution = solve_posture(problem)
     except PostureSolveError as error:
