@@ -556,12 +556,15 @@ def run_batch(
             _count(summary, store.records[name])
         summary.resumed = len(done)
 
+        # The second pass reads the lines again (nothing is kept in
+        # memory) and finds their jobs by line number, not by re-parsing.
+        by_line = {job.line: job for job in jobs}
+
         def tasks() -> Iterator[tuple[_Job, tuple[Any, ...]]]:
             for number, text in _stance_lines(source):
-                name = _line_name(text, number)
-                if name not in done:
-                    job = by_name[name]
-                    yield job, (name, number, text, options)
+                job = by_line.get(number)
+                if job is not None and job.name not in done:
+                    yield job, (job.name, number, text, options)
 
         with tqdm(
             total=len(jobs),
