@@ -355,19 +355,13 @@ def test_killed_batch_resumes(tmp_path):
 def test_dask_workers_equal_in_process(tmp_path):
     """posegen batch on a 2-worker LocalCluster: same postures, each
     worker loads the robot once."""
-    distributed = pytest.importorskip("distributed")
+    pytest.importorskip("distributed")
+    from robust_region.scale import dask_client
+
     paths = [_feet(tmp_path / f"d{i}.json", dx=-0.02 * i) for i in range(4)]
     paths.append(_feet(tmp_path / "far.json", dx=2.0))
     local = solve_batch(paths, tmp_path / "local", progress=False)
-    with (
-        distributed.LocalCluster(
-            n_workers=2,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-        ) as cluster,
-        distributed.Client(cluster) as client,
-    ):
+    with dask_client(workers=2) as client:
         remote = solve_batch(
             paths, tmp_path / "remote", progress=False, client=client
         )

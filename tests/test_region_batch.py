@@ -24,9 +24,10 @@ from robust_region.examples import random_stance
 from robust_region.exceptions import FormatError, InvalidInputError
 from robust_region.io import load_region, stance_to_dict
 from robust_region.region import robust_polyhedron
+from robust_region.scale import dask_client
 from robust_region.stance import Stance
 
-distributed = pytest.importorskip("distributed")
+pytest.importorskip("distributed")
 
 SPEC = AccelerationSpec("lozenge", 0.5)
 TOL = 3e-2
@@ -63,15 +64,7 @@ def _reference(stance: Stance):
 
 @pytest.fixture(scope="module")
 def client():
-    with (
-        distributed.LocalCluster(
-            n_workers=2,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-        ) as cluster,
-        distributed.Client(cluster) as client,
-    ):
+    with dask_client(workers=2) as client:
         yield client
 
 
