@@ -605,6 +605,27 @@ def _add_batch_command(sub: Any) -> None:
     batch.set_defaults(func=_cmd_batch)
 
 
+def _add_refinement_options(
+    parser: argparse.ArgumentParser, tol: float, tol_help: str
+) -> None:
+    """The refinement and output options of the region commands.
+
+    ``--tol`` (default ``tol``), ``--max-iter``, ``--time-limit``,
+    ``--out`` and ``-q``.
+    """
+    parser.add_argument(
+        "--tol", type=float, default=tol, help=f"{tol_help} (default {tol:g})"
+    )
+    parser.add_argument("--max-iter", type=int, default=None, help=ITER_HELP)
+    parser.add_argument(
+        "--time-limit", type=float, metavar="S", help=TIME_HELP
+    )
+    parser.add_argument(
+        "--out", type=Path, required=True, help=OUT_REGION_HELP
+    )
+    add_quiet_option(parser)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``robust-region``."""
     parser = argparse.ArgumentParser(
@@ -623,17 +644,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     static = sub.add_parser("static", help="2D static stability polygon")
     _add_common(static)
-    static.add_argument(
-        "--tol", type=float, default=1e-3, help=TOL_HELP + " (default 1e-3)"
-    )
-    static.add_argument("--max-iter", type=int, default=None, help=ITER_HELP)
-    static.add_argument(
-        "--time-limit", type=float, metavar="S", help=TIME_HELP
-    )
-    static.add_argument(
-        "--out", type=Path, required=True, help=OUT_REGION_HELP
-    )
-    add_quiet_option(static)
+    _add_refinement_options(static, 1e-3, TOL_HELP)
     static.set_defaults(func=_cmd_static)
 
     robust = sub.add_parser("robust", help="3D robust polyhedron")
@@ -645,21 +656,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="recursive",
         help="Algorithm 1 (default) or the intersection of prisms",
     )
-    robust.add_argument(
-        "--tol",
-        type=float,
-        default=1e-2,
-        help="relative volume gap (V_out - V_in) / V_in; for prisms, the "
-        "area gap of each base polygon (default 1e-2)",
+    _add_refinement_options(
+        robust,
+        1e-2,
+        "relative volume gap (V_out - V_in) / V_in of the region (for "
+        "prisms too: of the intersection)",
     )
-    robust.add_argument("--max-iter", type=int, default=None, help=ITER_HELP)
-    robust.add_argument(
-        "--time-limit", type=float, metavar="S", help=TIME_HELP
-    )
-    robust.add_argument(
-        "--out", type=Path, required=True, help=OUT_REGION_HELP
-    )
-    add_quiet_option(robust)
     robust.set_defaults(func=_cmd_robust)
 
     robust2d = sub.add_parser("robust2d", help="robust polygon at a height")
@@ -668,17 +670,7 @@ def build_parser() -> argparse.ArgumentParser:
     robust2d.add_argument(
         "--height", type=float, required=True, help="CoM height [m]"
     )
-    robust2d.add_argument(
-        "--tol", type=float, default=1e-3, help=TOL_HELP + " (default 1e-3)"
-    )
-    robust2d.add_argument("--max-iter", type=int, default=None, help=ITER_HELP)
-    robust2d.add_argument(
-        "--time-limit", type=float, metavar="S", help=TIME_HELP
-    )
-    robust2d.add_argument(
-        "--out", type=Path, required=True, help=OUT_REGION_HELP
-    )
-    add_quiet_option(robust2d)
+    _add_refinement_options(robust2d, 1e-3, TOL_HELP)
     robust2d.set_defaults(func=_cmd_robust2d)
 
     test = sub.add_parser("test", help="classify CoM points")
