@@ -61,6 +61,16 @@ EXPECTED = {
         "max_volume_error_clipped",
     ],
     "sec9_postures": ["ok"],
+    "sec9_suite": [
+        "counts.scenarios_with_g",
+        "claims.region.all.compared",
+        "claims.region.all.farther.confirmed",
+        "claims.region.all.lower.ties",
+        "formulations.region.all.success_rate",
+        "formulations.direct.all.success_rate",
+        "formulations.direct.all.iterations_median",
+        "wall_time_s",
+    ],
     "fig08_sampling": [
         "trends.max_delta_18",
         "trends.decreasing_in_vertices",
