@@ -6,8 +6,10 @@ in the same script:
 * **cold**: ``posegen solve talos_feet_hand --robust``
   (self-collision, robust, end to end in a new process) within 2x of a
   new process that merely imports Pinocchio and loads talos with its
-  collision meshes (``pin.buildModelsFromUrdf``). Both run alternately as
-  subprocesses; medians of the wall times.
+  collision meshes (``pin.buildModelsFromUrdf``, which also loads the
+  visual meshes, as every Pinocchio loader does). A stricter baseline,
+  the kinematic model and the collision meshes only, is measured beside
+  it. All run alternately as subprocesses; medians of the wall times.
 * **warm**: in one process, after a first posture, a second posture for
   a new contact placement (the right hand moved by up to 5 cm) in at
   most 0.25 s: ``problem.with_parameters(targets=...)`` (new region,
@@ -53,6 +55,19 @@ pin.buildModelsFromUrdf(
 )
 """
 
+#: The same robot, kinematic model and collision meshes only [s].
+BASELINE_COLLISION = """
+import pinocchio as pin
+from robots.loader import example_robot_data_share
+share = example_robot_data_share()
+urdf = str(share / "example-robot-data/robots/talos_data/robots/"
+           "talos_reduced.urdf")
+model = pin.buildModelFromUrdf(urdf, pin.JointModelFreeFlyer())
+pin.buildGeomFromUrdf(
+    model, urdf, pin.GeometryType.COLLISION, package_dirs=[str(share)]
+)
+"""
+
 
 def _wall(command: list[str]) -> float:
     """Wall time of a subprocess [s] (raises if it fails)."""
@@ -64,7 +79,7 @@ def _wall(command: list[str]) -> float:
 def cold(runs: int) -> dict[str, Any]:
     """Alternate the CLI solve and the baseline; medians [s]."""
     python = sys.executable
-    solve, load = [], []
+    solve, load, load_collision = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         out = str(Path(tmp) / "posture.json")
         command = [python, "-m", "posegen.cli", "solve", str(SCENARIO)]
@@ -72,11 +87,15 @@ def cold(runs: int) -> dict[str, Any]:
         _wall(command)  # fills the on-disk fit caches
         for _ in range(runs):
             load.append(_wall([python, "-c", BASELINE]))
+            load_collision.append(_wall([python, "-c", BASELINE_COLLISION]))
             solve.append(_wall(command))
     return {
         "solve_s": statistics.median(solve),
         "load_s": statistics.median(load),
         "ratio": statistics.median(solve) / statistics.median(load),
+        "load_collision_s": statistics.median(load_collision),
+        "ratio_collision": statistics.median(solve)
+        / statistics.median(load_collision),
         "runs": runs,
     }
 
@@ -184,6 +203,15 @@ def main(quick: bool = False) -> dict[str, Any]:
             note=(
                 f"solve {cold_result['solve_s']:.2f} s, load "
                 f"{cold_result['load_s']:.2f} s (medians)"
+            ),
+        ),
+        row(
+            "cold posegen solve / import+load talos, collision only",
+            cold_result["ratio_collision"],
+            "-",
+            note=(
+                "stricter baseline, no visual meshes: "
+                f"{cold_result['load_collision_s']:.2f} s"
             ),
         ),
         row(

@@ -97,6 +97,7 @@ from .robot_descriptions_ import module_paths
 from .surfaces import (
     ContactSurface,
     foot_surface,
+    frame_subtree,
     hand_surface,
     planar_surface,
 )
@@ -180,7 +181,9 @@ class RobotModel:
         model: Kinematic and dynamic model, with a free-flyer root joint.
         collision_model: Collision geometry; its ``collisionPairs`` are the
             kept :attr:`collision_pairs`.
-        visual_model: Visual geometry.
+        visual_model: Visual geometry, loaded on first access (about
+            0.6 s for talos, most of a cold load; solving postures never
+            needs it, drawing them does).
         postures: Named configurations (size ``nq``, read-only), all flat on
             z = 0; includes ``"half_sitting"``.
         lower_limits: Lower position limits (size ``nq``) [m, rad].
@@ -206,7 +209,7 @@ class RobotModel:
     urdf_sha256: str
     model: pin.Model
     collision_model: pin.GeometryModel
-    visual_model: pin.GeometryModel
+    visual: _LazyVisualModel = dataclasses.field(repr=False)
     postures: Mapping[str, np.ndarray]
     lower_limits: np.ndarray
     upper_limits: np.ndarray
@@ -216,6 +219,11 @@ class RobotModel:
     collision_pairs: tuple[tuple[str, str], ...]
     surfaces: Mapping[str, ContactSurface]
     hulls: tuple[coal.CollisionGeometry, ...]
+
+    @property
+    def visual_model(self) -> pin.GeometryModel:
+        """Visual geometry (every link's visual meshes), loaded once."""
+        return self.visual.get()
 
     @property
     def source(self) -> str | None:
@@ -656,30 +664,183 @@ def _srdf_disables_pairs(srdf_path: Path) -> bool:
     return next(root.iter("disable_collisions"), None) is not None
 
 
+def _corrected(
+    geometry_model: pin.GeometryModel,
+    skip_frames: set[int],
+    robot: str,
+    kind: str,
+) -> pin.GeometryModel:
+    """Rotate a geometry model's COLLADA meshes to their up_axis."""
+    corrected = correct_up_axes(geometry_model, skip_frames)
+    if corrected:
+        logger.info(
+            "%s: %d %s meshes rotated to honour their COLLADA up_axis",
+            robot,
+            len(corrected),
+            kind,
+        )
+    return geometry_model
+
+
+def _absolute_mesh_paths(root: ElementTree.Element, base: Path) -> None:
+    """Make the relative mesh file names of a parsed URDF absolute.
+
+    A URDF read from a string has no directory to resolve them against.
+    """
+    for mesh in root.iter("mesh"):
+        filename = mesh.get("filename", "")
+        if (
+            filename
+            and "://" not in filename
+            and not Path(filename).is_absolute()
+        ):
+            mesh.set("filename", str(base / filename))
+
+
+def _visual_subset(
+    model: pin.Model,
+    urdf_path: Path,
+    package_dirs: Sequence[Path],
+    links: set[str],
+) -> pin.GeometryModel:
+    """The visual geometry of some links only (other visuals dropped).
+
+    Loading every visual mesh of talos takes about 0.6 s; the contact
+    surfaces only measure a few links (hands, the fallback of faces).
+    """
+    root = ElementTree.parse(urdf_path).getroot()
+    for link in root.iter("link"):
+        if link.get("name") not in links:
+            for visual in link.findall("visual"):
+                link.remove(visual)
+    _absolute_mesh_paths(root, urdf_path.parent)
+    return pin.buildGeomFromUrdfString(
+        model,
+        ElementTree.tostring(root, encoding="unicode"),
+        pin.GeometryType.VISUAL,
+        package_dirs=[str(d) for d in package_dirs],
+    )
+
+
+class _LazyVisualModel:
+    """A robot's full visual geometry, built on first use (thread-safe).
+
+    Attributes:
+        urdf_path: The URDF file.
+        package_dirs: Directories ``package://`` URIs are looked up in.
+        skip_frames: Frames whose COLLADA up_axis is ignored.
+        robot: Robot name, for the log.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        urdf_path: Path,
+        package_dirs: Sequence[Path],
+        skip_frames: set[int],
+        robot: str,
+    ) -> None:
+        self._model = model
+        self.urdf_path = urdf_path
+        self.package_dirs = tuple(package_dirs)
+        self.skip_frames = set(skip_frames)
+        self.robot = robot
+        self._value: pin.GeometryModel | None = None
+        self._lock = threading.Lock()
+
+    def get(self) -> pin.GeometryModel:
+        """The visual geometry model (built once)."""
+        with self._lock:
+            if self._value is None:
+                geometry_model = pin.buildGeomFromUrdf(
+                    self._model,
+                    str(self.urdf_path),
+                    pin.GeometryType.VISUAL,
+                    package_dirs=[str(d) for d in self.package_dirs],
+                )
+                self._value = _corrected(
+                    geometry_model, self.skip_frames, self.robot, "visual"
+                )
+            return self._value
+
+    @property
+    def loaded(self) -> bool:
+        """Whether the visual geometry has been built."""
+        return self._value is not None
+
+    def __getstate__(self) -> dict[str, object]:
+        state = dict(self.__dict__)
+        del state["_lock"]
+        return state
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._lock = threading.Lock()
+
+
+def _measured_links(
+    model: pin.Model, description: RobotDescription
+) -> set[str]:
+    """Links whose visual geometry the contact surfaces may measure.
+
+    Every link on the parent joint of a hand frame (:func:`hand_surface`)
+    and the links of each face (with their descendants when the face takes
+    them, :func:`planar_surface`'s fallback).
+    """
+    frames: set[int] = set()
+    for hand in description.hands:
+        joint = model.frames[model.getFrameId(hand.frame)].parentJoint
+        frames |= {
+            k for k, f in enumerate(model.frames) if f.parentJoint == joint
+        }
+    for face in description.faces:
+        frame_id = model.getFrameId(face.frame)
+        frames |= (
+            set(frame_subtree(model, frame_id))
+            if face.descendants
+            else {frame_id}
+        )
+    return {
+        model.frames[k].name
+        for k in frames
+        if model.frames[k].type == pin.FrameType.BODY
+    }
+
+
 def _build(description: RobotDescription, files: RobotFiles) -> RobotModel:
     """Build a robot from its description and resolved files (uncached)."""
     urdf_path, srdf_path = files.urdf, files.srdf
-    model, collision_model, visual_model = pin.buildModelsFromUrdf(
-        str(urdf_path),
-        package_dirs=[str(d) for d in files.package_dirs],
-        root_joint=pin.JointModelFreeFlyer(),
-    )
+    model = pin.buildModelFromUrdf(str(urdf_path), pin.JointModelFreeFlyer())
     _check_frames(model, description)
     skip_frames = {
         model.getBodyId(link) for link in description.ignore_up_axis
     }
-    for kind, geometry_model in (
-        ("collision", collision_model),
-        ("visual", visual_model),
-    ):
-        corrected = correct_up_axes(geometry_model, skip_frames)
-        if corrected:
-            logger.info(
-                "%s: %d %s meshes rotated to honour their COLLADA up_axis",
-                description.name,
-                len(corrected),
-                kind,
-            )
+    collision_model = _corrected(
+        pin.buildGeomFromUrdf(
+            model,
+            str(urdf_path),
+            pin.GeometryType.COLLISION,
+            package_dirs=[str(d) for d in files.package_dirs],
+        ),
+        skip_frames,
+        description.name,
+        "collision",
+    )
+    visual = _LazyVisualModel(
+        model, urdf_path, files.package_dirs, skip_frames, description.name
+    )
+    # The surfaces measure a few links' visual meshes only.
+    visual_model = _corrected(
+        _visual_subset(
+            model,
+            urdf_path,
+            files.package_dirs,
+            _measured_links(model, description),
+        ),
+        skip_frames,
+        description.name,
+        "visual",
+    )
     lower, upper, effort, actuated, unlimited = _limits(
         model, description.name
     )
@@ -778,7 +939,7 @@ def _build(description: RobotDescription, files: RobotFiles) -> RobotModel:
         urdf_sha256=files.urdf_sha256,
         model=model,
         collision_model=collision_model,
-        visual_model=visual_model,
+        visual=visual,
         postures=MappingProxyType(postures),
         lower_limits=_read_only(lower),
         upper_limits=_read_only(upper),

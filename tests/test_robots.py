@@ -287,3 +287,68 @@ def test_unknown_surface(robot):
     assert "'left_elbow'" in message
     for name in robot.surfaces:
         assert repr(name) in message
+
+
+@pytest.mark.parametrize("name", ["talos", "g1"])
+def test_visual_model_is_lazy_and_surfaces_match_full_geometry(name):
+    """Loading builds no full visual model; surfaces equal a full build.
+
+    g1's rubber hand has no collision geometry: its palm falls back to the
+    visual meshes, which the loader reads for a few links only.
+    """
+    import pickle
+
+    from robots.loader import REFERENCE_POSTURE, _build, resolve_files
+    from robots.surfaces import hand_surface, planar_surface
+
+    description = get_description(name)
+    robot = _build(description, resolve_files(description))
+    assert not robot.visual.loaded
+    # Independent route: every visual mesh, as pin.buildModelsFromUrdf
+    # loads them, measured by the same surface functions.
+    files = resolve_files(description)
+    model, _, full = pin.buildModelsFromUrdf(
+        str(files.urdf),
+        package_dirs=[str(d) for d in files.package_dirs],
+        root_joint=pin.JointModelFreeFlyer(),
+    )
+    assert robot.visual_model is robot.visual_model
+    assert robot.visual.loaded
+    assert len(robot.visual_model.geometryObjects) == len(full.geometryObjects)
+    from robots.collada import correct_up_axes
+
+    correct_up_axes(
+        full, {model.getBodyId(link) for link in description.ignore_up_axis}
+    )
+    for hand in description.hands:
+        expected = hand_surface(
+            model, full, hand.name, hand.frame, hand.distal_axis
+        )
+        assert np.allclose(
+            robot.surfaces[hand.name].offset.homogeneous,
+            expected.offset.homogeneous,
+            atol=1e-12,
+        )
+    for face in description.faces:
+        expected = planar_surface(
+            model,
+            robot.collision_model,
+            face.name,
+            face.frame,
+            face.outward_axis,
+            face.length_axis,
+            face.size,
+            descendants=face.descendants,
+            region=face.region,
+            q=robot.postures[REFERENCE_POSTURE],
+            fallback_model=full,
+        )
+        actual = robot.surfaces[face.name]
+        assert np.allclose(actual.points, expected.points, atol=1e-12)
+        assert np.allclose(
+            actual.offset.homogeneous,
+            expected.offset.homogeneous,
+            atol=1e-12,
+        )
+    copy = pickle.loads(pickle.dumps(robot.visual))
+    assert copy.loaded
