@@ -77,40 +77,103 @@ TITLES = {
 ROBUST_NOTE = (
     "G convention: `acc.lozenge(gm)` is g + (+-gm, 0, 0), g + (0, +-gm, 0),"
     " the 4 vertices of the authors' code; the text's g_i = [+-gm, +-gm, g]"
-    " is `acc.square(gm)`, a set sqrt(2) wider, so its P is smaller. With "
-    "the lozenge the gap after 50 iterations falls in the authors' "
-    "0.032-0.048 m^3 range (paper: 0.043 m^3). Our times are far below the "
-    "paper's (compiled clarabel instead of CVXOPT, vectorized incremental "
-    "geometry); the per-iteration geometry of `RecursiveProjection3D` grows"
-    " with the number of planes (see the Fig. 7 split). Table I uses ball "
-    "polytopes of radius 0.55 m/s^2 (regular for 4 and 6 vertices, "
-    "Fibonacci otherwise) and the bounds formulation at r = 0.1 m/s^2 (eq. "
-    "8 is so conservative that P is empty from r ~ 0.4 on this stance); "
-    "timings are per 50 random directions with a warm solver. The prism "
-    "experiment compares the inner approximations (eq. 31) with the "
+    " is `acc.square(gm)`, a set sqrt(2) wider, so its P is smaller. "
+    "Table I uses ball polytopes of radius 0.55 m/s^2 (regular for 4 and 6 "
+    "vertices, Fibonacci otherwise) and the bounds formulation at r = 0.1 "
+    "m/s^2 (eq. 8 is so conservative that P is empty from r ~ 0.4 on this "
+    "stance); timings are per 50 random directions with a warm solver. The"
+    " prism experiment compares the inner approximations (eq. 31) with the "
     "recursive reference; the reference is capped in wall time (its reached"
     " gap is in the JSON). Fig. 9: the paper fits 147/(0.7 n)^1.1; eq. (32)"
     " predicts a slope of -1 in 3D."
 )
+
+#: The absolute gap of P after 50 iterations that the authors' code gives
+#: on the paper's stance with the lozenge, over its random directions
+#: (measured with their code; the paper prints 0.043) [m^3].
+AUTHORS_GAP_RANGE = (0.032, 0.048)
+
+#: The authors' number of SOCPs to classify 10^6 points (section VII-D).
+AUTHORS_TESTING_SOCPS = 860
+
+
+def _paper_ratios(result: dict[str, Any]) -> tuple[float, float] | None:
+    """Smallest and largest paper/ours time ratio over rows in seconds."""
+    ratios = [
+        float(entry["paper"]) / float(entry["ours"])
+        for entry in result.get("rows", [])
+        if entry.get("unit") == "s"
+        and isinstance(entry.get("paper"), (int, float))
+        and entry.get("ours")
+    ]
+    return (min(ratios), max(ratios)) if ratios else None
+
+
+def _robust_note(result: dict[str, Any]) -> str:
+    """bench_robust's note: targets, the 50-iteration gap, the speed-up."""
+    parts = [_targets_note(result)]
+    gap = next(
+        (
+            entry["ours"]
+            for entry in result.get("rows", [])
+            if entry["experiment"].startswith("(a) absolute gap")
+        ),
+        None,
+    )
+    if gap is not None:
+        low, high = AUTHORS_GAP_RANGE
+        where = "inside" if low <= gap <= high else "outside"
+        parts.append(
+            f"The absolute gap after 50 iterations, {gap:.3f} m^3, is "
+            f"{where} the {low}-{high} m^3 range of the authors' code "
+            "(paper: 0.043 m^3)."
+        )
+    ratios = _paper_ratios(result)
+    if ratios is not None:
+        parts.append(
+            f"Against the paper's own times (their machine, CVXOPT) the "
+            f"rows with a time are {ratios[0]:.0f}x to {ratios[1]:.0f}x "
+            "faster here."
+        )
+    parts.append(ROBUST_NOTE)
+    return " ".join(p for p in parts if p)
+
+
+def _testing_note(result: dict[str, Any]) -> str:
+    """bench_testing's note, worded from its SOCP count."""
+    socps = next(
+        (
+            entry["ours"]
+            for entry in result.get("rows", [])
+            if entry["experiment"].startswith("SOCPs to classify")
+        ),
+        None,
+    )
+    text = (
+        "Incremental projection with random facet choice (VII-B), in "
+        "rounds of up to 16 SOCPs per qhull rebuild."
+    )
+    if socps is not None:
+        ratio = socps / AUTHORS_TESTING_SOCPS
+        text += (
+            f" It needs {socps:.0f} SOCPs, {ratio:.2f}x the authors' "
+            f"~{AUTHORS_TESTING_SOCPS}."
+        )
+    return _targets_note(result) + " " + text
+
 
 #: Why our numbers differ from the paper's, per script: a text, or a
 #: function of the script's result that words it from the numbers.
 NOTES: dict[str, Any] = {
     "bench_static": lambda result: _static_note(result),
     "fig08_sampling": lambda result: _fig08_note(result),
-    "bench_robust": lambda result: _targets_note(result) + " " + ROBUST_NOTE,
+    "bench_robust": lambda result: _robust_note(result),
     "fig04_05_06_regions": (
         "Same stance as the paper; volumes are inner approximations at the "
         "stated gap. Fig. 5 reproduces the fast isotropic shrinking of the "
         "bounds formulation."
     ),
-    "bench_testing": (
-        "Incremental projection with random facet choice (VII-B), in "
-        "rounds of up to 16 SOCPs per qhull rebuild; the SOCP count is "
-        "comparable to the authors' ~860. The time is dominated by the "
-        "vectorized membership tests of the 10^6 points at every round, "
-        "not by the SOCPs."
-    ),
+    "bench_testing": lambda result: _testing_note(result),
     "fig13_14_robust2d": (
         "Area error: slice of the 3D inner approximation at c_z = h versus "
         "the robust polygon (eq. 35-36). Volume error: P versus the right "
