@@ -54,7 +54,8 @@ Two back ends:
   its ZeroMQ socket and its web server bound to ``127.0.0.1`` only
   (meshcat 0.3.2's own server listens on all interfaces), and stopped by
   :meth:`SceneViewer.close` or on leaving the ``with`` block. Its meshes
-  are sent inline (no shared store), and its page has no legend.
+  are sent inline (no shared store); its page (meshcat's) gets the title
+  and the legend panel, updated as things are drawn.
 
 Example:
     >>> from posegen.visualization import SceneViewer
@@ -76,6 +77,7 @@ import json
 import logging
 import os
 import select
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -815,17 +817,88 @@ def _serve() -> None:
     calls ``app.listen(port)``, which listens on every interface), prints
     ``zmq_url=`` and ``web_url=`` lines like ``meshcat-server`` does, and
     exits when its parent process dies, so that it can never be orphaned.
+
+    With a second argument, the path of an overlay file written by the
+    client (``{"title", "html"}``), meshcat's page gets the scene's legend
+    panel, which reads that file from ``/posegen/overlay.json``.
     """
     import tornado.ioloop
+    import tornado.web
+    from meshcat.servers.zmqserver import (
+        VIEWER_HTML,
+        VIEWER_ROOT,
+        StaticFileHandlerNoCache,
+        WebSocketHandler,
+    )
 
     host = sys.argv[1] if len(sys.argv) > 1 else LOOPBACK
+    overlay = Path(sys.argv[2]) if len(sys.argv) > 2 else None
     parent = os.getppid()
+
+    class IndexHandler(tornado.web.RequestHandler):
+        """meshcat's page with the legend panel added."""
+
+        def get(self) -> None:
+            page = (Path(VIEWER_ROOT) / VIEWER_HTML).read_text("utf-8")
+            self.set_header("Cache-Control", "no-store")
+            self.write(page.replace("</body>", _live_overlay() + "</body>", 1))
+
+    def _live_overlay() -> str:
+        """The overlay markup, the panel filled as the file says now."""
+        title, html = "", ""
+        if overlay is not None:
+            try:
+                data = json.loads(overlay.read_text("utf-8"))
+                title, html = str(data["title"]), str(data["html"])
+            except (OSError, ValueError, KeyError, TypeError):
+                pass
+        head = (
+            f"<script>document.title = {_json_script(title)};</script>\n"
+            if title
+            else ""
+        )
+        return head + _LIVE_OVERLAY.replace(
+            '<div id="posegen-legend" hidden></div>',
+            f'<div id="posegen-legend"{"" if html else " hidden"}>'
+            f"{html}</div>",
+            1,
+        )
+
+    class OverlayHandler(tornado.web.RequestHandler):
+        """The client's overlay file (404 until it is written)."""
+
+        def get(self) -> None:
+            assert overlay is not None
+            try:
+                text = overlay.read_text("utf-8")
+            except OSError:
+                raise tornado.web.HTTPError(404) from None
+            self.set_header("Content-Type", "application/json")
+            self.set_header("Cache-Control", "no-store")
+            self.write(text)
 
     class LoopbackBridge(ZMQWebSocketBridge):
         """meshcat's bridge whose web server listens on ``self.host``."""
 
         def make_app(self) -> Any:
-            app = super().make_app()
+            if overlay is None:
+                app = super().make_app()
+            else:  # meshcat 0.3's two routes, after ours
+                app = tornado.web.Application(
+                    [
+                        (r"/static/(?:index\.html)?", IndexHandler),
+                        (r"/posegen/overlay\.json", OverlayHandler),
+                        (
+                            r"/static/(.*)",
+                            StaticFileHandlerNoCache,
+                            {
+                                "path": VIEWER_ROOT,
+                                "default_filename": VIEWER_HTML,
+                            },
+                        ),
+                        (r"/", WebSocketHandler, {"bridge": self}),
+                    ]
+                )
             listen = app.listen
 
             def bound_listen(port: int, **kwargs: Any) -> Any:
@@ -879,9 +952,11 @@ class _LiveServer:
         self, host: str = LOOPBACK, timeout: float = SERVER_STARTUP_TIMEOUT
     ) -> None:
         self._stderr = tempfile.TemporaryFile()
+        self._folder = tempfile.mkdtemp(prefix="posegen-live-")
+        self.overlay = Path(self._folder) / "overlay.json"
         code = "from posegen.visualization import _serve; _serve()"
         self.process = subprocess.Popen(
-            [sys.executable, "-u", "-c", code, host],
+            [sys.executable, "-u", "-c", code, host, str(self.overlay)],
             stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE,
             stderr=self._stderr,
@@ -928,7 +1003,14 @@ class _LiveServer:
         if self.process.stdout is not None:
             self.process.stdout.close()
         self._stderr.close()
+        shutil.rmtree(self._folder, ignore_errors=True)
         atexit.unregister(self.stop)
+
+    def publish(self, title: str, html: str) -> None:
+        """Write the overlay the page's legend panel shows (atomically)."""
+        from robust_region.files import write_json
+
+        write_json(self.overlay, {"title": title, "html": html})
 
 
 def _live_window(server: _LiveServer) -> Any:
@@ -1519,7 +1601,8 @@ class SceneViewer:
         live: Whether a server process backs the scene.
         visualizer: The root :class:`meshcat.Visualizer` (``/meshcat``).
         title: Title of the static page (its ``<title>`` and heading).
-        show_legend: Whether the static page shows the title and legend.
+        show_legend: Whether the page (static or live) shows the title and
+            legend.
         meshes: Which meshes draw the robots.
         mesh_resolution: Cell of the mesh simplification [m], or None.
         postures: Names of the postures and sequences drawn, in order.
@@ -1555,8 +1638,9 @@ class SceneViewer:
                 sends the meshes as they are (welded only).
             title: Title of the static page; defaults to "posegen
                 viewer".
-            legend: Put the title and the legend over the static page
-                (offline); False leaves the page to the scene alone.
+            legend: Put the title and the legend over the page (the
+                static page, or the live server's); False leaves the page
+                to the scene alone.
 
         Raises:
             InvalidInputError: A non-loopback ``host``, an unknown mesh
@@ -1601,12 +1685,14 @@ class SceneViewer:
             window = _RecordingWindow()
         self._window = window
         self.visualizer = meshcat.Visualizer(window=window)
+        # Legend (key -> (CSS colour, swatch, text)): over the static
+        # page, or published to the live page as entries are added.
+        self._legend: dict[str, tuple[str, str, str]] = {}
+        self._publish()
         self.postures: list[str] = []
         # Mesh arrays of the static page, each once (base64 by key); the
         # live viewer gets them inline.
         self._store: dict[str, str] | None = None if live else {}
-        # Legend of the static page: key -> (CSS colour, swatch, text).
-        self._legend: dict[str, tuple[str, str, str]] = {}
         # (clipped, whole) scene paths of the regions cut by the floor.
         self._region_toggles: list[tuple[str, str]] = []
         # The clips of every sequence, sent as one animation: meshcat's
@@ -1680,7 +1766,20 @@ class SceneViewer:
 
     def _note(self, key: str, color: int, swatch: str, text: str) -> None:
         """Add a legend entry (the first one of each key is kept)."""
-        self._legend.setdefault(key, (_css_color(color), swatch, text))
+        if key not in self._legend:
+            self._legend[key] = (_css_color(color), swatch, text)
+            self._publish()
+
+    def _legend_panel(self) -> str:
+        """The legend panel's inside ("" without a legend)."""
+        if not self.show_legend:
+            return ""
+        return _legend_html(self.title, self.legend, False)
+
+    def _publish(self) -> None:
+        """Show the title and legend on the live page (no-op offline)."""
+        if self._server is not None and not self._closed:
+            self._server.publish(self.title, self._legend_panel())
 
     # -- content ------------------------------------------------------------
 
@@ -2629,8 +2728,8 @@ class SceneViewer:
         Offline, the page is this module's (:func:`_page`): the scene's
         title, a legend of what was drawn, a "show all of P" box when a
         region was clipped, and every mesh array once. Live, it is the
-        server's (meshcat's page, inline meshes, no legend) with the
-        scene's title.
+        server's (meshcat's page, inline meshes) with the scene's title
+        and legend (no "show all of P" box).
 
         Returns:
             The page: about 0.9 MB of viewer script plus, offline, 1.6 MB
@@ -2656,6 +2755,14 @@ class SceneViewer:
             page = str(self.visualizer.static_html())
         except Exception as exn:  # zmq.Again on a dead server, etc.
             raise ViewerError(f"cannot export the scene: {exn}") from exn
+        panel = self._legend_panel()
+        if panel:
+            page = page.replace(
+                "</body>",
+                f"<style>{_LEGEND_STYLE}</style>\n"
+                f'<div id="posegen-legend">{panel}</div>\n</body>',
+                1,
+            )
         return page.replace(
             "<title>MeshCat</title>",
             f"<title>{html_escape.escape(self.title)}</title>",
@@ -2829,9 +2936,7 @@ _PAGE_SCRIPT = """
 })();
 """
 
-_PAGE_STYLE = """
-body { margin: 0; }
-#meshcat-pane { width: 100vw; height: 100vh; overflow: hidden; }
+_LEGEND_STYLE = """
 #posegen-legend {
   position: absolute; top: 6px; left: 6px; max-width: 255px;
   padding: 5px 8px; border-radius: 5px; z-index: 10;
@@ -2851,6 +2956,78 @@ body { margin: 0; }
 #posegen-legend label { display: block; margin-top: 4px; }
 #posegen-legend .hint { margin-top: 3px; color: #555; font-size: 10px; }
 """
+
+_PAGE_STYLE = (
+    """
+body { margin: 0; }
+#meshcat-pane { width: 100vw; height: 100vh; overflow: hidden; }
+"""
+    + _LEGEND_STYLE
+)
+
+
+def _legend_html(
+    title: str, legend: Sequence[tuple[str, str, str]], toggle: bool
+) -> str:
+    """The inside of the legend panel: heading, entries, hints.
+
+    Args:
+        title: Heading.
+        legend: (CSS colour, swatch kind, text) entries.
+        toggle: Add the "show all of P" box.
+    """
+    items = []
+    for color, swatch, text in legend:
+        style = (
+            f"border-color: {color}"
+            if swatch == "outline"
+            else f"background: {color}"
+        )
+        items.append(
+            f'<li><span class="swatch {swatch}" style="{style}"></span>'
+            f"{html_escape.escape(text)}</li>"
+        )
+    box = (
+        '<label><input type="checkbox" id="posegen-full-region"> '
+        "show all of P (also under the floor)</label>"
+        if toggle
+        else ""
+    )
+    return (
+        f"<h1>{html_escape.escape(title)}</h1>"
+        f"<ul>{''.join(items)}</ul>{box}"
+        '<div class="hint">drag: rotate, scroll: zoom; Open Controls: '
+        "hide parts</div>"
+    )
+
+
+#: Added to meshcat's page by the live server: the legend panel, filled
+#: from ``/posegen/overlay.json`` (written by the client) every second.
+_LIVE_OVERLAY = (
+    f"<style>{_LEGEND_STYLE}</style>\n"
+    '<div id="posegen-legend" hidden></div>\n'
+    """<script>
+(function () {
+  var panel = document.getElementById("posegen-legend"), last = null;
+  function poll() {
+    fetch("/posegen/overlay.json", {cache: "no-store"})
+      .then(function (r) { return r.ok ? r.text() : null; })
+      .then(function (text) {
+        if (text === null || text === last) { return; }
+        last = text;
+        var data = JSON.parse(text);
+        if (data.title) { document.title = data.title; }
+        panel.innerHTML = data.html || "";
+        panel.hidden = !data.html;
+      })
+      .catch(function () {});
+  }
+  poll();
+  setInterval(poll, 1000);
+})();
+</script>
+"""
+)
 
 
 def _page(
@@ -2877,28 +3054,9 @@ def _page(
     from meshcat.servers.zmqserver import VIEWER_ROOT
 
     script = (Path(VIEWER_ROOT) / "main.min.js").read_text(encoding="utf-8")
-    items = []
-    for color, swatch, text in legend or ():
-        style = (
-            f"border-color: {color}"
-            if swatch == "outline"
-            else f"background: {color}"
-        )
-        items.append(
-            f'<li><span class="swatch {swatch}" style="{style}"></span>'
-            f"{html_escape.escape(text)}</li>"
-        )
-    toggle = (
-        '<label><input type="checkbox" id="posegen-full-region"> '
-        "show all of P (also under the floor)</label>"
-        if toggles
-        else ""
-    )
     legend_html = (
-        f'<div id="posegen-legend"><h1>{html_escape.escape(title)}</h1>'
-        f"<ul>{''.join(items)}</ul>{toggle}"
-        '<div class="hint">drag: rotate, scroll: zoom; Open Controls: '
-        "hide parts</div></div>"
+        '<div id="posegen-legend">'
+        f"{_legend_html(title, legend, bool(toggles))}</div>"
         if legend is not None
         else ""
     )

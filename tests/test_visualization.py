@@ -1605,3 +1605,64 @@ def test_animated_sequence_renders_its_postures_in_chromium(talos, tmp_path):
     assert changed("a", "b") > 0.01
     assert changed("animated", "b") < 5e-4
     assert changed("animated", "a") > 0.01
+
+
+def test_live_page_shows_the_title_and_legend(talos, tmp_path):
+    """The live server's page gets the legend panel, filled as drawn.
+
+    Checked in Chromium on the live page itself (its pixels, on load: the
+    server fills the panel in; later entries come by polling), and on the
+    overlay it serves; the export of a live scene carries the panel too.
+    """
+    import matplotlib.image
+
+    if not CHROMIUM.exists():
+        pytest.skip(
+            f"{CHROMIUM} not found: install it with "
+            "`apt-get install chromium` (make test does)"
+        )
+    with SceneViewer(talos, live=True, title="live <legend>") as viewer:
+        base = viewer.url.rsplit("/static/", 1)[0]
+        with urllib.request.urlopen(base + "/posegen/overlay.json") as r:
+            empty = json.loads(r.read())
+        assert empty["title"] == "live <legend>"
+        assert "<li>" not in empty["html"]
+        viewer.add_posture(_posture_document(talos), name="static")
+        with urllib.request.urlopen(base + "/posegen/overlay.json") as r:
+            overlay = json.loads(r.read())
+        assert "static" in overlay["html"] and "<li>" in overlay["html"]
+        assert "live &lt;legend&gt;" in overlay["html"]
+        with urllib.request.urlopen(viewer.url) as response:
+            page = response.read().decode()
+        assert 'id="posegen-legend"' in page and "overlay.json" in page
+        png = tmp_path / "live.png"
+        profile = tempfile.mkdtemp(prefix="chromium-")
+        subprocess.run(
+            [
+                str(CHROMIUM),
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--no-first-run",
+                f"--user-data-dir={profile}",
+                f"--screenshot={png}",
+                "--window-size=800,600",
+                # The page keeps its websocket open, so virtual time never
+                # runs out; the shot is taken on load, with the panel that
+                # the server filled in.
+                "--timeout=8000",
+                viewer.url,
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            timeout=120,
+            check=True,
+        )
+        exported = viewer.static_html()
+    assert 'id="posegen-legend"' in exported
+    assert overlay["html"] in exported
+    image = matplotlib.image.imread(png)[..., :3]
+    panel = image[6:80, 6:200].reshape(-1, 3)
+    assert (panel.min(axis=1) > 0.85).mean() > 0.5
+    swatch = np.abs(panel - np.array(COLORS["static"][:3])).max(axis=1)
+    assert (swatch < 0.06).sum() >= 50
