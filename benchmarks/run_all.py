@@ -46,6 +46,7 @@ OWN = (
     "bench_geometry",
     "fig08_sampling",
     "bench_update",
+    "bench_viewer",
 )
 
 #: Scripts written by other modules, run as subprocesses.
@@ -68,6 +69,7 @@ TITLES = {
     "bench_geometry": "Algorithm 1 at 0.1 %: geometry versus SOCP time",
     "fig08_sampling": "Fig. 8: P versus sampling",
     "bench_update": "Recompute P after contact shifts (issue 13, item 3)",
+    "bench_viewer": "Viewer pages: size and headless render time",
     "fig12_morphing": "Fig. 12: morphing",
     "bench_kinematics": "posegen kinematics timings",
     "bench_posture": "posegen posture generator timings",

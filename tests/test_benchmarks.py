@@ -138,6 +138,7 @@ def quick_run(tmp_path_factory):
                 *EXTERNAL,
                 "bench_posture",
                 "bench_framework",
+                "bench_viewer",
             ]
         )
     finally:
