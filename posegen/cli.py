@@ -30,6 +30,7 @@ from robots.exceptions import RobotsError
 from robust_region import __version__
 from robust_region.cli import (
     QUIET_HELP,
+    ArgumentParser,
     add_quiet_option,
     error_line,
     progress_of,
@@ -244,7 +245,7 @@ def _scenario_path(text: str) -> Path:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``posegen``."""
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="posegen", description="Robust multi-contact postures."
     )
     parser.add_argument(

@@ -33,6 +33,7 @@ import argparse
 import json
 import logging
 import math
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -135,6 +136,25 @@ def progress_wanted(quiet: bool) -> bool:
     """Whether to draw progress bars: stderr is a terminal and not quiet."""
     isatty = getattr(sys.stderr, "isatty", None)
     return not quiet and isatty is not None and bool(isatty())
+
+
+#: A negative number as an argument, exponent included (argparse's own
+#: pattern in Python 3.11 has none: ``--com 0 -1e-3 0.5`` was read as an
+#: option ``-1e-3``).
+NEGATIVE_NUMBER = re.compile(
+    r"^-(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?$|^-(?:inf|nan)$"
+)
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse's parser that takes ``-1e-3`` for a number, not an option.
+
+    Its sub-command parsers are of the same class.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBER
 
 
 def add_quiet_option(parser: argparse.ArgumentParser) -> None:
@@ -628,7 +648,7 @@ def _add_refinement_options(
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``robust-region``."""
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog=PROG,
         description="CoM regions of robust static equilibrium "
         "(Audren & Kheddar, T-RO 2018).",

@@ -186,3 +186,15 @@ def test_bad_files_exit_2_and_write_nothing(tmp_path, content, key):
     assert len(lines) == 1 and key in lines[0]
     assert lines[0].startswith(f"robust-region: error: {bad}: ")
     assert not out.exists()
+
+
+def test_negative_numbers_in_exponent_notation_are_arguments(capsys):
+    """``--com 0 -1e-3 0.9`` is three numbers (argparse 3.11 took -1e-3
+    for an option); the margin equals the one for ``-0.001``."""
+    common = ["margin", "paper_stance", "--lozenge", "0.5", "--json"]
+    outputs = []
+    for y in ("-1e-3", "-0.001", "-1E-3"):
+        assert main([*common, "--com", "0", y, "0.9"]) == 0
+        outputs.append(json.loads(capsys.readouterr().out))
+    assert outputs[0] == outputs[1] == outputs[2]
+    assert outputs[0]["status"] == "ok"
