@@ -4,7 +4,11 @@ A :class:`ContactTarget` is what a posture problem is asked to realise:
 which surface of the robot (:mod:`robots.surfaces`), where (a world
 placement whose z axis is the normal from the environment into the
 robot), with which friction, and how tightly (``"fixed"``, ``"normal"``
-or ``"point"``). :func:`contact_stance` turns targets into the
+or ``"point"``). A grasp surface (``kind == "grasp"``, a hand closed on
+a bar, see :func:`robots.surfaces.grasp_surface`) is placed like a
+``"fixed"`` contact, and each of its points has its own normal (the bar's
+radial direction there, :attr:`ContactTarget.point_normals`): opposing
+points make it bilateral. :func:`contact_stance` turns targets into the
 :class:`robust_region.stance.Stance` whose CoM regions the posture must
 respect.
 """
@@ -47,8 +51,9 @@ class ContactTarget:
             ``"normal"`` (the surface origin at ``placement``'s origin and
             the surface normal along its z axis; the yaw about the normal
             is free) or ``"point"`` (the origin only). Default:
-            ``"fixed"`` for planar surfaces, ``"point"`` for point
-            surfaces.
+            ``"fixed"`` for planar and grasp surfaces, ``"point"`` for
+            point surfaces; a grasp is always ``"fixed"`` (its points
+            and normals turn with the hand).
     """
 
     surface: ContactSurface
@@ -69,6 +74,13 @@ class ContactTarget:
             raise InvalidInputError(
                 "kind", kind, f"expected one of {', '.join(CONTACT_KINDS)}"
             )
+        if self.surface.kind == "grasp" and kind != "fixed":
+            raise InvalidInputError(
+                "kind",
+                kind,
+                f"expected 'fixed' for the grasp surface "
+                f"{self.surface.name!r}",
+            )
         object.__setattr__(self, "kind", kind)
 
     @property
@@ -80,6 +92,15 @@ class ContactTarget:
     def world_points(self) -> np.ndarray:
         """Target contact points (k, 3) in the world frame [m]."""
         return self.surface.world_points(self.placement)
+
+    @property
+    def point_normals(self) -> np.ndarray:
+        """Normal (k, 3) of each target contact point, world frame [-].
+
+        :attr:`normal` at every point, except for a grasp (the bar's
+        outward radial direction at each point).
+        """
+        return self.surface.world_normals(self.placement)
 
     @property
     def region_points(self) -> np.ndarray:
@@ -159,15 +180,26 @@ def contact_stance(
         force_limit: Optional per-component force bound [N].
 
     Returns:
-        One point contact per contact point, at its target.
+        One point contact per contact point, at its target, with its
+        normal (:attr:`ContactTarget.point_normals`: a grasp gives one
+        contact per point of the bar's surface, with the radial normal
+        there; the stance is then bilateral and needs ``com_ball`` and
+        ``force_limit`` for a bounded region).
     """
     contacts = []
     for target in targets:
-        for k, point in enumerate(target.region_points):
+        normals = (
+            target.point_normals
+            if target.surface.kind == "grasp"
+            else np.tile(target.normal, (len(target.region_points), 1))
+        )
+        for k, (point, normal) in enumerate(
+            zip(target.region_points, normals)
+        ):
             contacts.append(
                 Contact(
                     point,
-                    target.normal,
+                    normal,
                     target.friction * friction_scale,
                     name=f"{target.surface.name}_{k}",
                 )
@@ -217,7 +249,10 @@ def targets_environment(
     See :func:`posegen.environment.default_environment`: a floor under the
     lowest contact point (if ``ground``) and a support patch under each
     contact; a point contact has no surface orientation, so it gets no
-    patch (its obstacle is unknown), but it bounds the floor.
+    patch (its obstacle is unknown), but it bounds the floor. A grasp
+    gets, instead of a patch, the bar it holds (radius: its points'
+    distance to the surface x axis; length: twice
+    :data:`~posegen.environment.GRASP_BAR_HALF_LENGTH`).
 
     Args:
         targets: Contact targets.
@@ -229,5 +264,18 @@ def targets_environment(
         [(t.surface.name, t.placement, t.surface.points) for t in targets],
         floor=ground,
         vertical=-g / np.linalg.norm(g),
-        patches=[t.kind != "point" for t in targets],
+        patches=[
+            t.kind != "point" and t.surface.kind != "grasp" for t in targets
+        ],
+        bars=[
+            _grasp_radius(t.surface.points)
+            if t.surface.kind == "grasp"
+            else None
+            for t in targets
+        ],
     )
+
+
+def _grasp_radius(points: np.ndarray) -> float:
+    """Bar radius [m] of grasp points: their distance to the x axis."""
+    return float(np.linalg.norm(np.asarray(points)[:, 1:], axis=1).max())

@@ -24,11 +24,12 @@ one from the contacts: a horizontal floor under the lowest contact point,
 plus a support patch under each planar contact (a slab
 :data:`PATCH_THICKNESS` thick whose top face is the contact plane,
 extending :data:`PATCH_MARGIN` beyond the contact polygon, oriented by
-the contact normal), so that steps, slopes and tables exist by default.
-A patch is cut back on a side where it would come within
-:data:`PATCH_CLEARANCE` of another contact that is not above it (the
-other foot beside a step): the environment never contradicts the
-contacts it is built from.
+the contact normal), so that steps, slopes and tables exist by default,
+and the bar held by each grasp contact (along the grasp axis, of the
+grasp's radius, :data:`GRASP_BAR_HALF_LENGTH` each way). A patch is cut
+back on a side where it would come within :data:`PATCH_CLEARANCE` of
+another contact that is not above it (the other foot beside a step): the
+environment never contradicts the contacts it is built from.
 
 Distances of robot capsules to obstacles are exact: for a half-space, the
 signed heights of the capsule's end points minus its radius; for boxes
@@ -67,6 +68,9 @@ PATCH_MARGIN: float = 0.05
 #: Clearance [m] kept between a default support patch and the other
 #: contacts.
 PATCH_CLEARANCE: float = 0.02
+
+#: Half length [m] of the default bar of a grasp contact.
+GRASP_BAR_HALF_LENGTH: float = 0.3
 
 #: Name of the default floor.
 FLOOR_NAME: str = "floor"
@@ -430,6 +434,7 @@ def default_environment(
     floor: bool = True,
     vertical: npt.ArrayLike = (0.0, 0.0, 1.0),
     patches: Sequence[bool] | None = None,
+    bars: Sequence[float | None] | None = None,
 ) -> Environment:
     """The environment implied by the contacts.
 
@@ -440,11 +445,19 @@ def default_environment(
         vertical: Upward unit vector (minus gravity's direction) [-].
         patches: Per contact, whether it gets a support patch (default:
             all).
+        bars: Per contact, the radius [m] of the bar it grasps, or None
+            (default: none): a grasp's bar runs along the surface x axis
+            through its origin, :data:`GRASP_BAR_HALF_LENGTH` each way.
 
     Returns:
-        The floor (named :data:`FLOOR_NAME`) and one support patch per
-        contact (named ``"<contact>_support"``); patches already inside
-        the floor are left out.
+        The floor (named :data:`FLOOR_NAME`), one support patch per
+        contact (named ``"<contact>_support"``; patches already inside
+        the floor are left out) and one bar per grasp (named
+        ``"<contact>_bar"``).
+
+    Raises:
+        InvalidInputError: If ``patches`` or ``bars`` does not have one
+            entry per contact, or a bar radius is not positive.
     """
     up = _unit(vertical, "vertical")
     contacts = list(contacts)
@@ -463,6 +476,12 @@ def default_environment(
         floor_obstacle = HalfSpace(FLOOR_NAME, lowest, up)
         obstacles.append(floor_obstacle)
     wanted = [True] * len(contacts) if patches is None else list(patches)
+    radii = [None] * len(contacts) if bars is None else list(bars)
+    for key, values in (("patches", wanted), ("bars", radii)):
+        if len(values) != len(contacts):
+            raise InvalidInputError(
+                key, len(values), f"expected {len(contacts)} entries"
+            )
     world_points = [
         np.atleast_2d(np.asarray(points, dtype=float)) @ placement.rotation.T
         + placement.translation
@@ -484,6 +503,14 @@ def default_environment(
         ):
             continue
         obstacles.append(patch)
+    for (name, placement, _), radius in zip(contacts, radii):
+        if radius is None:
+            continue
+        half = GRASP_BAR_HALF_LENGTH * np.asarray(placement.rotation[:, 0])
+        origin = np.asarray(placement.translation)
+        obstacles.append(
+            Bar(f"{name}_bar", origin - half, origin + half, float(radius))
+        )
     return Environment(tuple(obstacles))
 
 

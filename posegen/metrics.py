@@ -66,8 +66,8 @@ def contact_points(solution: PostureSolution) -> list[PointState]:
     for target in problem.targets:
         frame_id = model.getFrameId(target.surface.frame)
         placement = data.oMf[frame_id]
-        for local, world_target in zip(
-            target.local_points, target.world_points
+        for local, world_target, normal in zip(
+            target.local_points, target.world_points, target.point_normals
         ):
             states.append(
                 PointState(
@@ -76,7 +76,7 @@ def contact_points(solution: PostureSolution) -> list[PointState]:
                     local=np.array(local),
                     world=placement.act(np.array(local)),
                     target=np.array(world_target),
-                    normal=target.normal,
+                    normal=np.array(normal),
                     friction=target.friction,
                     force=np.array(solution.forces[index]),
                 )

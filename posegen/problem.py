@@ -576,8 +576,8 @@ class PostureProblem:
             previous: The problem of ``x_previous``.
 
         Returns:
-            ``x0``: forces along the normals, each point carrying an equal
-            share of the weight (unless reused), and the blocks' start
+            ``x0``: forces along the point normals, each point carrying an
+            equal share of the weight (unless reused), and the blocks' start
             values at ``q0`` (separating planes through the closest
             points, see :func:`initial_planes`).
 
@@ -587,12 +587,9 @@ class PostureProblem:
         q = self.reference if q0 is None else np.asarray(q0, dtype=float)
         if q.shape != (self.nq,):
             raise InvalidInputError("q0", q0, f"expected {self.nq} entries")
-        phi = np.concatenate(
-            [
-                np.tile(t.normal, (len(t.surface.points), 1))
-                for t in self.targets
-            ]
-        ).reshape(-1)
+        phi = np.concatenate([t.point_normals for t in self.targets]).reshape(
+            -1
+        )
         x0 = np.concatenate([q] + [phi] * (1 + self.n_force_sets))
         extra = np.zeros(self.nx - self.n_base_variables)
         for index, start, stop in self.block_variables:

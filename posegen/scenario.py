@@ -30,6 +30,18 @@ surface ``{"name", "frame", "offset": {"position": [x, y, z], "rpy":
 [r, p, y]}, "points": [[x, y, 0], ...]}`` [m, rad] (see
 :func:`robots.custom_surface`).
 
+A grasp of a bar is a contact on a grasp surface (talos's catalog
+``"left_grasp"`` and ``"right_grasp"``, see
+:func:`robots.surfaces.grasp_surface`, or an inline surface with
+``"kind": "grasp"`` and one ``"normals"`` entry per point, the bar's
+outward radial direction there): its ``position`` is a point of the bar
+axis and its ``rpy`` turns the surface x axis along the bar and its z
+axis towards the palm. It is always ``"fixed"``. Its points have their
+own normals, on opposite sides of the bar: the stance is bilateral, so
+give ``"com_ball"`` and ``"force_limit"`` (the region is unbounded
+otherwise) and the bar in ``"environment"`` (the default environment
+has a 0.6 m bar per grasp).
+
 ``"environment"`` lists the obstacles every link avoids (see
 :func:`posegen.environment.obstacle_from_dict`): ``{"type": "plane",
 "name", "point", "normal"}``, ``{"type": "box", "name", "center", "rpy",
@@ -91,7 +103,7 @@ _KEYS = {
     "environment",
 }
 _CONTACT_KEYS = {"surface", "position", "rpy", "friction", "kind"}
-_SURFACE_KEYS = {"name", "frame", "offset", "points", "kind"}
+_SURFACE_KEYS = {"name", "frame", "offset", "points", "kind", "normals"}
 _ROBUST_KINDS = ("lozenge", "square", "ball", "accelerations")
 
 
@@ -186,11 +198,16 @@ class Scenario:
                     f"unknown surface {spec.surface!r} of {robot.name}; "
                     f"valid: {', '.join(sorted(robot.surfaces))}",
                 )
-            targets.append(
-                ContactTarget(
+            try:
+                target = ContactTarget(
                     surface, spec.placement, spec.friction, spec.kind
                 )
-            )
+            except InvalidInputError as exn:
+                raise ScenarioError(
+                    f"contacts[{index}].{exn.field}",
+                    f"{exn.reason}, got {exn.value!r}",
+                ) from exn
+            targets.append(target)
         return targets
 
     def build(
@@ -391,8 +408,22 @@ def _parse_inline_surface(value: dict[str, Any], key: str) -> dict[str, Any]:
     if not isinstance(points, list) or not points:
         raise ScenarioError(f"{key}.points", "expected a non-empty list")
     kind = value.get("kind", "surface" if len(points) > 1 else "point")
-    if kind not in ("surface", "point"):
-        raise ScenarioError(f"{key}.kind", "expected 'surface' or 'point'")
+    if kind not in ("surface", "point", "grasp"):
+        raise ScenarioError(
+            f"{key}.kind", "expected 'surface', 'point' or 'grasp'"
+        )
+    normals = value.get("normals")
+    if (normals is None) != (kind != "grasp"):
+        raise ScenarioError(
+            f"{key}.normals",
+            "expected one normal per point for a grasp, none otherwise",
+        )
+    if normals is not None and (
+        not isinstance(normals, list) or len(normals) != len(points)
+    ):
+        raise ScenarioError(
+            f"{key}.normals", f"expected a list of {len(points)} normals"
+        )
     return {
         "name": value["name"],
         "frame": value["frame"],
@@ -406,6 +437,11 @@ def _parse_inline_surface(value: dict[str, Any], key: str) -> dict[str, Any]:
             _vector3(p, f"{key}.points[{i}]") for i, p in enumerate(points)
         ],
         "kind": kind,
+        "normals": None
+        if normals is None
+        else [
+            _vector3(n, f"{key}.normals[{i}]") for i, n in enumerate(normals)
+        ],
     }
 
 
@@ -422,6 +458,7 @@ def _inline_surface(
             spec["rpy"],
             spec["points"],
             kind=spec["kind"],
+            normals=spec.get("normals"),
         )
     except (RobotsError, ValueError) as exn:
         raise ScenarioError(key, str(exn)) from exn

@@ -20,6 +20,7 @@ groups an elastic re-solve had to relax.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
@@ -29,7 +30,7 @@ import casadi as ca
 import numpy as np
 import numpy.typing as npt
 
-from .exceptions import PostureSolveError
+from .exceptions import InvalidInputError, PostureSolveError
 from .problem import PostureProblem
 
 logger = logging.getLogger(__name__)
@@ -61,6 +62,20 @@ FAR_START_OPTIONS: Mapping[str, Any] = {
 #: Contact error of the start posture [m] beyond which a phase-one solve
 #: (no collision or environment rows) provides the start.
 DEFAULT_PHASE_ONE_THRESHOLD: float = 0.05
+
+#: Weight [-] of :math:`\|q - q^{ref}\|^2` in the orienting start
+#: (:func:`orienting_start`): small, so that the contacts come first.
+ORIENTING_REGULARIZATION: float = 1e-3
+
+#: IPOPT options of the orienting start: a small kinematic problem
+#: started far from its optimum (IPOPT's own barrier and pushes).
+ORIENTING_OPTIONS: Mapping[str, Any] = {
+    "print_level": 0,
+    "sb": "yes",
+    "tol": 1e-8,
+    "max_iter": 300,
+    "linear_solver": "mumps",
+}
 
 #: Largest mesh (convex hull) penetration accepted [m], self and
 #: environment.
@@ -237,7 +252,12 @@ def solve_posture(
             collision and environment rows (links start inside the step
             there), and start the full problem from that posture. Without
             ``q0`` otherwise, a failed solve from the reference posture is
-            retried once from that phase-one posture.
+            retried once from that phase-one posture. When a surface of
+            the reference posture faces more than 90 degrees away from its
+            target (a ``"contact"`` sign row is violated, e.g. a palm
+            facing the thigh for a wall beside the robot), the phase one
+            starts from :func:`orienting_start` instead: the rows cannot
+            turn it round from there.
         **ipopt_options: IPOPT options (e.g. ``max_iter=100``), over
             :data:`DEFAULT_IPOPT_OPTIONS`.
 
@@ -284,7 +304,9 @@ def solve_posture(
         x_start: np.ndarray | None = None
         q_start = None if q0 is None else np.asarray(q0, dtype=float)
         if start == "phase one":
-            x_start = _phase_one(problem_start, options)
+            x_start = _phase_one(
+                problem_start, options, _turned_start(problem_start)
+            )
             q_start = x_start[: problem_start.nq]
         try:
             solution, current = _solve_active_set(
@@ -491,12 +513,144 @@ def contact_error(
     )
 
 
-def _phase_one(problem: PostureProblem, options: dict[str, Any]) -> np.ndarray:
+def flipped_contacts(
+    problem: PostureProblem, q: npt.ArrayLike | None = None
+) -> list[str]:
+    """Contacts whose surface faces more than 90 degrees from its target.
+
+    These violate a ``"contact"`` inequality row (the orientation sign of
+    a ``"fixed"`` or ``"normal"`` contact, see
+    :mod:`posegen.constraints.contact`) at ``q``.
+
+    Args:
+        problem: The problem.
+        q: Configuration (nq,); default the problem's reference posture.
+
+    Returns:
+        The labels of the violated sign rows (empty when none is).
+    """
+    x = problem.initial_guess(q)
+    values = problem.constraint_values(x)
+    flipped = []
+    for name, start, stop in problem.groups:
+        if name != "contact":
+            continue
+        for i in range(start, stop):
+            if problem.lbg[i] < problem.ubg[i] and (
+                values[i] < problem.lbg[i] or values[i] > problem.ubg[i]
+            ):
+                flipped.append(problem.labels[i])
+    return flipped
+
+
+def orienting_start(
+    problem: PostureProblem,
+    q0: npt.ArrayLike | None = None,
+    *,
+    regularization: float = ORIENTING_REGULARIZATION,
+) -> np.ndarray | None:
+    r"""A configuration whose contact surfaces face their targets.
+
+    Minimises the smooth contact error of
+    :meth:`posegen.constraints.ContactPlacement.orienting_cost` plus
+    :math:`w \|q - q^{ref}\|^2` subject to the configuration rows (unit
+    quaternion) and the joint limits only: no equilibrium, torque,
+    collision or environment row. Its only orientation stationary points
+    are the targets and the exact half-turns, so it turns a palm round
+    where the contact rows of the full problem cannot (their
+    infeasibility is locally minimal at a half-turn).
+
+    The small NLP is created once per problem (and shared by
+    :meth:`~posegen.problem.PostureProblem.with_parameters`).
+
+    Args:
+        problem: The problem (its targets and reference posture).
+        q0: Start configuration (nq,); default the reference posture.
+        regularization: :math:`w` [-], finite and >= 0.
+
+    Returns:
+        The configuration (nq,), or None when the problem has no
+        :class:`~posegen.constraints.ContactPlacement` block or IPOPT
+        fails (the failure is logged).
+
+    Raises:
+        InvalidInputError: If ``q0`` does not have ``nq`` entries or
+            ``regularization`` is negative or not finite.
+    """
+    from .blocks import BuildContext, parameter_value
+    from .constraints import ContactPlacement
+
+    if not (math.isfinite(regularization) and regularization >= 0.0):
+        raise InvalidInputError(
+            "regularization", regularization, "expected a finite value >= 0"
+        )
+    start = problem.reference if q0 is None else np.asarray(q0, float)
+    if start.shape != (problem.nq,):
+        raise InvalidInputError("q0", q0, f"expected {problem.nq} entries")
+    block = problem._find(ContactPlacement)
+    if block is None:
+        return None
+    cached = problem._functions.get(f"orienting {regularization!r}")
+    if cached is None:
+        ctx = BuildContext(problem.data, 0)
+        cost = block.orienting_cost(ctx) + regularization * ca.sumsqr(
+            ctx.q - ctx.reference()
+        )
+        keys = tuple(ctx._parameters)
+        nlp = {
+            "x": ctx.q,
+            "p": ca.vertcat(*ctx._parameters.values()),
+            "f": cost,
+            "g": ctx.kin.configuration_constraints(),
+        }
+        cached = (_ipopt("orienting", nlp, ORIENTING_OPTIONS), keys)
+        problem._functions[f"orienting {regularization!r}"] = cached
+    solver, keys = cached
+    p_value = np.concatenate(
+        [parameter_value(key, problem.data).reshape(-1) for key in keys]
+    )
+    result = solver(
+        x0=start,
+        p=p_value,
+        lbx=problem.lbx[: problem.nq],
+        ubx=problem.ubx[: problem.nq],
+        lbg=0.0,
+        ubg=0.0,
+    )
+    stats = solver.stats()
+    if not stats.get("success", False):
+        logger.info("orienting start: %s", stats.get("return_status"))
+        return None
+    return np.asarray(result["x"], dtype=float).reshape(-1)
+
+
+def _turned_start(problem: PostureProblem) -> np.ndarray | None:
+    """The orienting start if the reference posture has flipped contacts."""
+    flipped = flipped_contacts(problem)
+    if not flipped:
+        return None
+    logger.info(
+        "reference posture faces away from the targets (%s): orienting start",
+        ", ".join(flipped),
+    )
+    return orienting_start(problem)
+
+
+def _phase_one(
+    problem: PostureProblem,
+    options: dict[str, Any],
+    q0: np.ndarray | None = None,
+) -> np.ndarray:
     r"""Solve without the collision and environment rows.
 
     The problem's own solver is used, with the bounds of those rows
     opened to :math:`(-\infty, \infty)` and the separating planes held
     (no second solver to create).
+
+    Args:
+        problem: The problem.
+        options: IPOPT options.
+        q0: Start configuration (nq,); default the reference posture.
 
     Returns:
         The decision vector reached (the start itself if IPOPT fails: the
@@ -509,7 +663,7 @@ def _phase_one(problem: PostureProblem, options: dict[str, Any]) -> np.ndarray:
         if name in ("collision", "environment"):
             lbg[start:stop] = -np.inf
             ubg[start:stop] = np.inf
-    x0 = problem.initial_guess()
+    x0 = problem.initial_guess(q0)
     lbx = np.array(problem.lbx)
     ubx = np.array(problem.ubx)
     # Separating planes appear in no bounded row: hold them.
@@ -620,10 +774,15 @@ def _with_relaxation(
 ) -> PostureSolveError:
     """The error, with the relaxation of an elastic re-solve attached.
 
-    The elastic problem starts from the reference posture.
+    The elastic problem starts from the reference posture, or from the
+    orienting start when a surface faces away from its target there (at
+    the reference, the contact rows would be blamed for a half-turn that
+    only the start needs).
     """
     try:
-        relaxation = relax_groups(problem, options=options)
+        relaxation = relax_groups(
+            problem, _turned_start(problem), options=options
+        )
     except Exception as exn:  # diagnosis must never hide the real error
         logger.warning("elastic re-solve failed: %s", exn)
         return error

@@ -297,12 +297,7 @@ def _check_friction(solution: PostureSolution, tol: float) -> Check:
     problem = solution.problem
     scale = problem.mass * float(np.linalg.norm(problem.gravity))
     scale /= problem.n_points
-    normals = np.concatenate(
-        [
-            np.tile(t.normal, (len(t.surface.points), 1))
-            for t in problem.targets
-        ]
-    )
+    normals = np.concatenate([t.point_normals for t in problem.targets])
     mu = np.concatenate(
         [np.full(len(t.surface.points), t.friction) for t in problem.targets]
     )
@@ -523,8 +518,9 @@ def verify_posture(
     ``friction``
         Largest :math:`\max(\|f_t\| - \mu f_n, -f_n)` [N] over the
         nominal forces and every direct-mode force set, in the true
-        circular cone of the target normal :math:`n`
-        (:math:`f_n = n^T f`); tolerance ``friction_tol`` times
+        circular cone of the target normal :math:`n` of each point (a
+        grasp's points each have their own, the bar's radial direction
+        there) (:math:`f_n = n^T f`); tolerance ``friction_tol`` times
         :math:`m\|g\|/n_p` [N]. The angle between the actual and target
         normals is part of ``contact orientation``.
     ``torque``

@@ -34,6 +34,7 @@ except ImportError as _missing:
 from .catalog import (
     FaceSpec,
     FootSpec,
+    GraspSpec,
     HandSpec,
     RobotDescription,
     list_robots,
@@ -66,6 +67,7 @@ from .primitives import Capsule, capsule_pairs, fit_capsules
 from .surfaces import (
     ContactSurface,
     custom_surface,
+    grasp_surface,
     planar_surface,
     surface_placement,
 )
@@ -76,6 +78,7 @@ __all__ = [
     "ContactSurface",
     "FaceSpec",
     "FootSpec",
+    "GraspSpec",
     "HandSpec",
     "InvalidRobotDescriptionError",
     "InvalidSurfaceError",
@@ -102,6 +105,7 @@ __all__ = [
     "custom_surface",
     "fit_capsules",
     "fit_polytopes",
+    "grasp_surface",
     "list_robots",
     "load_robot",
     "load_robot_description",

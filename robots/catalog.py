@@ -28,6 +28,18 @@ largest rectangle. They are built at the reference posture.
 * **Knees** (``left_knee``, ``right_knee``): the front (+x) of the shin
   link, restricted to a band just below the knee joint along the shin.
 
+* **Grasps** (``left_grasp``, ``right_grasp``, talos): the hand closed on
+  a bar, listed as :class:`GraspSpec` (see
+  :func:`robots.surfaces.grasp_surface`): the bar axis through the
+  hand, its radius, and the approach direction (bar to palm). talos's
+  gripper encloses a bar of 4.5 cm radius between its inner links (on
+  top) and its three fingertips (on both sides), open below. g1 and
+  romeo have no catalog grasp: g1's rubber hand has no collision
+  geometry to measure, and at romeo's reference finger angles a bar
+  under the palm touches only the palm (the fingers and thumb stay 15 mm
+  or more away), which is no grasp. A scenario can still give an inline
+  ``"grasp"`` surface.
+
 Robots outside the catalog are described by a file read by
 :func:`robots.load_robot_description`, e.g. ``robots/descriptions/icub.json``
 for iCub, whose COLLADA meshes are ``Y_UP`` and load misplaced by 90 degrees
@@ -104,6 +116,28 @@ class FaceSpec:
 
 
 @dataclass(frozen=True)
+class GraspSpec:
+    """Where a hand grasps a bar (see :func:`robots.surfaces.grasp_surface`).
+
+    Attributes:
+        name: Surface name, e.g. ``"right_grasp"``.
+        frame: Pinocchio frame of the hand.
+        center: Point of the bar axis in ``frame`` [m].
+        axis: Bar direction in ``frame`` (surface x axis).
+        approach: Direction from the bar towards the palm in ``frame``
+            (surface z axis).
+        radius: Bar radius [m].
+    """
+
+    name: str
+    frame: str
+    center: tuple[float, float, float]
+    axis: tuple[float, float, float]
+    approach: tuple[float, float, float]
+    radius: float
+
+
+@dataclass(frozen=True)
 class RobotDescription:
     """Files and contact frames of a humanoid.
 
@@ -131,6 +165,7 @@ class RobotDescription:
         palms: Left and right palm faces.
         forearms: Left and right forearm faces.
         knees: Left and right knee faces (front of the shin).
+        grasps: Bar grasps of the hands (none by default).
         standing_joints: Joint angles [rad] of a standing posture to build
             when the SRDF has no ``half_sitting``; unlisted joints are at 0
             moved into their limits. The base placement is then computed so
@@ -161,6 +196,7 @@ class RobotDescription:
     palms: tuple[FaceSpec, ...] = ()
     forearms: tuple[FaceSpec, ...] = ()
     knees: tuple[FaceSpec, ...] = ()
+    grasps: tuple[GraspSpec, ...] = ()
     standing_joints: Mapping[str, float] = field(
         default_factory=lambda: MappingProxyType({})
     )
@@ -180,21 +216,23 @@ class RobotDescription:
 
     def keyed_specs(
         self,
-    ) -> tuple[tuple[str, FootSpec | HandSpec | FaceSpec], ...]:
+    ) -> tuple[tuple[str, FootSpec | HandSpec | FaceSpec | GraspSpec], ...]:
         """Every surface spec with its description-file key.
 
         Returns:
             ``(key, spec)`` pairs, e.g. ``("feet.left", FootSpec(...))``:
-            feet, hands, palms, forearms, then knees.
+            feet, hands, palms, forearms, knees, then grasps.
         """
         groups: tuple[
-            tuple[str, tuple[FootSpec | HandSpec | FaceSpec, ...]], ...
+            tuple[str, tuple[FootSpec | HandSpec | FaceSpec | GraspSpec, ...]],
+            ...,
         ] = (
             ("feet", self.feet),
             ("hands", self.hands),
             ("palms", self.palms),
             ("forearms", self.forearms),
             ("knees", self.knees),
+            ("grasps", self.grasps),
         )
         return tuple(
             (f"{group}.{_side(index)}", spec)
@@ -230,6 +268,7 @@ class RobotDescription:
             self.feet,
             self.hands,
             self.faces,
+            self.grasps,
             tuple(sorted(self.standing_joints.items())),
             tuple(
                 (name, tuple(sorted(joints.items())))
@@ -266,6 +305,11 @@ FACE_DEFAULTS: Mapping[
         "knee": (_KNEE_SIZE, _KNEE_REGION),
     }
 )
+
+#: talos's grasp: the bar axis point in the gripper frame [m] and the
+#: radius [m] of the bar the gripper encloses.
+_TALOS_GRASP_CENTER = (0.0, 0.0, -0.1375)
+_TALOS_GRASP_RADIUS = 0.045
 
 _UP = (0.0, 0.0, 1.0)
 _DOWN = (0.0, 0.0, -1.0)
@@ -484,6 +528,28 @@ _CATALOG: Mapping[str, RobotDescription] = MappingProxyType(
                 ),
             ),
             knees=_knees("leg_left_4_link", "leg_right_4_link"),
+            # The bar runs along x (through the broad sides), 13.75 cm
+            # down the gripper: the inner links rest on it from above
+            # (+z, the approach) and the fingertips hold it on both sides
+            # (+-y), 1-3 mm away (measured on the hulls at half_sitting).
+            grasps=(
+                GraspSpec(
+                    "left_grasp",
+                    "gripper_left_base_link",
+                    _TALOS_GRASP_CENTER,
+                    _FORWARD,
+                    _UP,
+                    _TALOS_GRASP_RADIUS,
+                ),
+                GraspSpec(
+                    "right_grasp",
+                    "gripper_right_base_link",
+                    _TALOS_GRASP_CENTER,
+                    _FORWARD,
+                    _UP,
+                    _TALOS_GRASP_RADIUS,
+                ),
+            ),
         ),
     }
 )

@@ -98,6 +98,7 @@ from .surfaces import (
     ContactSurface,
     foot_surface,
     frame_subtree,
+    grasp_surface,
     hand_surface,
     planar_surface,
 )
@@ -910,6 +911,19 @@ def _build(description: RobotDescription, files: RobotFiles) -> RobotModel:
             region=face.region,
             q=postures[REFERENCE_POSTURE],
             fallback_model=visual_model,
+        )
+
+    for grasp in description.grasps:
+        surfaces[grasp.name] = grasp_surface(
+            model,
+            collision_model,
+            grasp.name,
+            grasp.frame,
+            grasp.center,
+            grasp.axis,
+            grasp.approach,
+            grasp.radius,
+            q=postures[REFERENCE_POSTURE],
         )
 
     hulls = tuple(hull_geometry(g) for g in collision_model.geometryObjects)

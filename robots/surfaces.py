@@ -42,14 +42,33 @@ Planar faces (kind ``"surface"``, 4 points): palms, forearms, knees.
       footprint's centroid, of at most the requested size, shrunk until it
       fits in the footprint; its length runs along ``length_axis``.
 
+Grasps (kind ``"grasp"``): a hand closed on a bar.
+    :func:`grasp_surface` places the surface frame on the axis of a bar
+    of given ``radius`` held by the hand: the x axis along the bar, the z
+    axis the *approach* direction (from the bar towards the palm, so the
+    bar pushing on the palm pushes along +z, into the robot as for every
+    surface). The contact points are where the hand touches the bar: for
+    each convex hull rigidly attached to the hand (the hand's joint and
+    the joints below it, at a reference configuration) that comes within
+    ``touch_tolerance`` of the bar surface, the point of the bar surface
+    nearest to it; no hull may enter the bar. Unlike the planar kinds,
+    each point has its own normal (:attr:`ContactSurface.normals`): the
+    bar's outward radial direction there, the direction in which the bar
+    pushes the hand. A friction cone at each point, with points on
+    opposite sides of the bar, makes the grasp *bilateral*: radial forces
+    in the directions the hand wraps, forces the other way and along the
+    bar by friction under squeezing.
+
 Custom surfaces:
     :func:`custom_surface` builds a user-defined surface from a frame, a
-    placement (position and roll-pitch-yaw) and points, and validates them.
+    placement (position and roll-pitch-yaw) and points (and normals, for
+    a grasp), and validates them.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -60,7 +79,7 @@ import numpy.typing as npt
 import pinocchio as pin
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
-from .collision import hull_vertices
+from .collision import hull_geometry, hull_vertices
 from .exceptions import (
     InvalidSurfaceError,
     UnknownFrameError,
@@ -73,7 +92,14 @@ if TYPE_CHECKING:
 logger = logging.getLogger(__name__)
 
 #: Valid values of :attr:`ContactSurface.kind`.
-SURFACE_KINDS: tuple[str, ...] = ("point", "surface")
+SURFACE_KINDS: tuple[str, ...] = ("point", "surface", "grasp")
+
+#: Largest gap [m] between a bar and a hull of the hand for the hull to
+#: carry a contact point of a grasp (:func:`grasp_surface`).
+GRASP_TOUCH_TOLERANCE = 5e-3
+
+#: Half length [m] of the bar segment a grasp is measured against.
+GRASP_BAR_HALF_LENGTH = 0.2
 
 #: Tolerance [m] on the coplanarity of sphere contact points.
 COPLANARITY_TOLERANCE = 1e-6
@@ -101,9 +127,14 @@ class ContactSurface:
             is the contact normal, pointing from the environment into the
             robot.
         points: ``(k, 3)`` contact points in the surface frame [m],
-            read-only; they lie in the plane z = 0.
-        kind: ``"surface"`` (6D placement constraint) or ``"point"``
-            (3D position constraint).
+            read-only; they lie in the plane z = 0 (except for a grasp).
+        kind: ``"surface"`` (6D placement constraint), ``"point"`` (3D
+            position constraint) or ``"grasp"`` (a hand closed on a bar
+            along the surface x axis, see :func:`grasp_surface`).
+        normals: ``(k, 3)`` unit contact normals in the surface frame
+            (from the environment into the robot), read-only: required
+            for a grasp, None otherwise (every normal is then the z axis,
+            see :attr:`point_normals`).
     """
 
     name: str
@@ -111,6 +142,7 @@ class ContactSurface:
     offset: pin.SE3
     points: np.ndarray
     kind: str
+    normals: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         """Validate the kind and points, and freeze read-only copies.
@@ -143,6 +175,55 @@ class ContactSurface:
         # Frozen dataclass: store the read-only copies with object.__setattr__.
         object.__setattr__(self, "points", points)
         object.__setattr__(self, "offset", pin.SE3(self.offset))
+        if (self.normals is None) != (self.kind != "grasp"):
+            raise InvalidSurfaceError(
+                self.name,
+                "normals",
+                None if self.normals is None else "given",
+                "per-point normals for a grasp surface, none otherwise",
+            )
+        if self.normals is not None:
+            normals = np.array(self.normals, dtype=float, copy=True)
+            if normals.shape != points.shape or not np.all(
+                np.isfinite(normals)
+            ):
+                raise InvalidSurfaceError(
+                    self.name,
+                    "normals",
+                    normals.tolist(),
+                    f"{points.shape} finite numbers, one normal per point",
+                )
+            norms = np.linalg.norm(normals, axis=1)
+            if np.any(np.abs(norms - 1.0) > 1e-6):
+                raise InvalidSurfaceError(
+                    self.name,
+                    "normals",
+                    normals.tolist(),
+                    "unit vectors",
+                )
+            normals.setflags(write=False)
+            object.__setattr__(self, "normals", normals)
+
+    @property
+    def point_normals(self) -> np.ndarray:
+        """Contact normals ``(k, 3)`` in the surface frame [-].
+
+        :attr:`normals` for a grasp, the z axis for every other point.
+        """
+        if self.normals is not None:
+            return self.normals
+        return np.tile([0.0, 0.0, 1.0], (len(self.points), 1))
+
+    def world_normals(self, placement: pin.SE3) -> np.ndarray:
+        """Express the contact normals in the world frame.
+
+        Args:
+            placement: Placement of the surface frame in the world frame.
+
+        Returns:
+            ``(k, 3)`` unit normals in the world frame [-].
+        """
+        return self.point_normals @ placement.rotation.T
 
     def world_points(self, placement: pin.SE3) -> np.ndarray:
         """Express the contact points in the world frame.
@@ -777,6 +858,180 @@ def planar_surface(
     )
 
 
+def _descendant_joints(model: pin.Model, root: int) -> frozenset[int]:
+    """Joint ``root`` and every joint below it in the kinematic tree."""
+    joints = set()
+    for joint in range(1, model.njoints):
+        ancestor = joint
+        while ancestor > 0 and ancestor != root:
+            ancestor = model.parents[ancestor]
+        if ancestor == root:
+            joints.add(joint)
+    return frozenset(joints)
+
+
+def grasp_surface(
+    model: pin.Model,
+    geometry_model: pin.GeometryModel,
+    name: str,
+    frame: str,
+    center: Sequence[float],
+    axis: Sequence[float],
+    approach: Sequence[float],
+    radius: float,
+    *,
+    q: npt.ArrayLike | None = None,
+    touch_tolerance: float = GRASP_TOUCH_TOLERANCE,
+    half_length: float = GRASP_BAR_HALF_LENGTH,
+) -> ContactSurface:
+    r"""Build the grasp of a bar by a hand, from the hand's hulls.
+
+    See the module docstring. The surface frame has its origin at
+    ``center`` (on the bar axis), its x axis along ``axis`` and its z
+    axis along the component of ``approach`` orthogonal to it. The bar is
+    the capsule of radius :math:`r` around the segment
+    :math:`[-h, h]` of the surface x axis. For every convex hull of the
+    collision geometry on ``frame``'s joint and the joints below it,
+    placed at ``q``, with coal's signed distance :math:`d` to the bar:
+
+    * :math:`d < 0` (the hull enters the bar) is an error;
+    * :math:`d \le` ``touch_tolerance`` gives a contact point: the point
+      :math:`(x, r \cos\alpha, r \sin\alpha)` of the bar surface
+      nearest to the hull, with normal :math:`(0, \cos\alpha,
+      \sin\alpha)` (outward radial: the bar pushes the hand away from
+      its axis).
+
+    Args:
+        model: Pinocchio model.
+        geometry_model: Collision geometry of the hand.
+        name: Surface name, e.g. ``"right_grasp"``.
+        frame: Frame of the hand.
+        center: Point of the bar axis in ``frame`` [m].
+        axis: Bar direction in ``frame``.
+        approach: Direction from the bar towards the palm in ``frame``,
+            not parallel to ``axis``.
+        radius: Bar radius :math:`r` [m] > 0.
+        q: Configuration (size ``model.nq``) placing the finger links;
+            defaults to the neutral configuration.
+        touch_tolerance: Largest hull-bar gap [m] of a contact point.
+        half_length: :math:`h` [m] > 0, covering the hand's width.
+
+    Returns:
+        A ``"grasp"`` surface, its points sorted by angle about the bar.
+
+    Raises:
+        UnknownFrameError: If ``frame`` is not in the model.
+        InvalidSurfaceError: If a direction, the radius, the tolerance or
+            the half length is invalid, a hull enters the bar, or fewer
+            than 2 hulls touch it.
+        UnsupportedGeometryError: If a hand geometry is not supported.
+    """
+    frame_id = _frame_id(model, frame)
+    x_axis = _unit_vector(name, "axis", axis)
+    z_axis = _unit_vector(name, "approach", approach)
+    z_axis = z_axis - (z_axis @ x_axis) * x_axis
+    if float(np.linalg.norm(z_axis)) < 1e-6:
+        raise InvalidSurfaceError(
+            name,
+            "approach",
+            tuple(np.asarray(approach, dtype=float).tolist()),
+            f"a direction not parallel to axis {tuple(x_axis.tolist())}",
+        )
+    z_axis /= np.linalg.norm(z_axis)
+    rotation = np.column_stack([x_axis, np.cross(z_axis, x_axis), z_axis])
+    for field, value in (
+        ("radius", radius),
+        ("touch_tolerance", touch_tolerance),
+        ("half_length", half_length),
+    ):
+        if not (np.isfinite(value) and value > 0.0):
+            raise InvalidSurfaceError(name, field, value, "a length > 0 [m]")
+    center_array = np.asarray(center, dtype=float)
+    if center_array.shape != (3,) or not np.all(np.isfinite(center_array)):
+        raise InvalidSurfaceError(
+            name, "center", np.ravel(center_array).tolist(), "3 numbers [m]"
+        )
+    offset = pin.SE3(rotation, center_array)
+    configuration = (
+        pin.neutral(model) if q is None else np.asarray(q, dtype=float)
+    )
+    data = model.createData()
+    geometry_data = pin.GeometryData(geometry_model)
+    pin.updateGeometryPlacements(
+        model, data, geometry_model, geometry_data, configuration
+    )
+    pin.updateFramePlacements(model, data)
+    surface_world = data.oMf[frame_id] * offset
+    # coal's capsule runs along its z: the surface x axis.
+    bar_placement = pin.SE3(
+        surface_world.rotation[:, [1, 2, 0]], surface_world.translation
+    )
+    bar = coal.Capsule(float(radius), 2.0 * float(half_length))
+    joints = _descendant_joints(model, model.frames[frame_id].parentJoint)
+    found = []
+    for k, geometry_object in enumerate(geometry_model.geometryObjects):
+        if geometry_object.parentJoint not in joints:
+            continue
+        request = coal.DistanceRequest()
+        request.enable_signed_distance = True
+        result = coal.DistanceResult()
+        placement = geometry_data.oMg[k]
+        distance = coal.distance(
+            hull_geometry(geometry_object),
+            coal.Transform3s(placement.rotation, placement.translation),
+            bar,
+            coal.Transform3s(
+                bar_placement.rotation, bar_placement.translation
+            ),
+            request,
+            result,
+        )
+        if distance < -1e-9:
+            raise InvalidSurfaceError(
+                name,
+                "radius",
+                float(radius),
+                f"a bar clear of the hand ({geometry_object.name} enters "
+                f"it by {-distance:.4f} m)",
+            )
+        if distance <= touch_tolerance:
+            local = surface_world.actInv(
+                np.array(result.getNearestPoint2(), dtype=float)
+            )
+            angle = math.atan2(local[2], local[1])
+            found.append((angle, float(local[0]), geometry_object.name))
+    if len(found) < 2:
+        raise InvalidSurfaceError(
+            name,
+            "radius",
+            float(radius),
+            f"a bar that at least 2 hulls of the hand touch within "
+            f"{touch_tolerance} m (touching: "
+            f"{[item[2] for item in found]})",
+        )
+    found.sort(key=lambda item: (round(item[0], 6), item[1]))
+    angles = np.array([item[0] for item in found])
+    radial = np.column_stack(
+        [np.zeros(len(found)), np.cos(angles), np.sin(angles)]
+    )
+    points = radial * float(radius)
+    points[:, 0] = [item[1] for item in found]
+    logger.debug(
+        "%s: %d contact points on %s",
+        name,
+        len(found),
+        ", ".join(item[2] for item in found),
+    )
+    return ContactSurface(
+        name=name,
+        frame=frame,
+        offset=offset,
+        points=points,
+        kind="grasp",
+        normals=radial,
+    )
+
+
 def custom_surface(
     robot_or_model: RobotModel | pin.Model,
     name: str,
@@ -785,6 +1040,8 @@ def custom_surface(
     rpy: npt.ArrayLike,
     points: npt.ArrayLike,
     kind: str = "surface",
+    *,
+    normals: npt.ArrayLike | None = None,
 ) -> ContactSurface:
     """Define a contact surface on any frame of a robot.
 
@@ -810,9 +1067,13 @@ def custom_surface(
             (``R = Rz(yaw) Ry(pitch) Rx(roll)``); its z axis is the contact
             normal, pointing from the environment into the robot.
         points: ``(k, 3)`` contact points in the surface frame [m], with
-            ``|z| <= PLANARITY_TOLERANCE`` (they are projected on z = 0). A
-            single ``(3,)`` point is accepted.
-        kind: ``"surface"`` or ``"point"``.
+            ``|z| <= PLANARITY_TOLERANCE`` (they are projected on z = 0),
+            except for a grasp. A single ``(3,)`` point is accepted.
+        kind: ``"surface"``, ``"point"`` or ``"grasp"`` (a hand closed on
+            a bar along the surface x axis, see :func:`grasp_surface`).
+        normals: ``(k, 3)`` unit contact normals in the surface frame
+            (from the environment into the robot; normalised here), for a
+            grasp only.
 
     Returns:
         The contact surface.
@@ -821,8 +1082,10 @@ def custom_surface(
         UnknownFrameError: If ``frame`` is not in the model.
         InvalidSurfaceError: If ``name`` is empty, ``position`` or ``rpy``
             is not 3 finite numbers, ``points`` is not a non-empty ``(k, 3)``
-            array of finite numbers in the plane z = 0, or ``kind`` is
-            unknown. It derives from :class:`ValueError`.
+            array of finite numbers in the plane z = 0 (any points for a
+            grasp), ``kind`` is unknown, or ``normals`` is missing for a
+            grasp, given for another kind, or not one non-zero normal per
+            point. It derives from :class:`ValueError`.
     """
     model = (
         robot_or_model
@@ -853,7 +1116,23 @@ def custom_surface(
         raise InvalidSurfaceError(
             name, "points", array.tolist(), "finite numbers"
         )
+    normal_array = None
+    if normals is not None:
+        normal_array = np.array(normals, dtype=float).reshape(-1, 3)
+        lengths = np.linalg.norm(normal_array, axis=1)
+        if normal_array.shape != array.shape or not np.all(
+            np.isfinite(lengths) & (lengths > 1e-9)
+        ):
+            raise InvalidSurfaceError(
+                name,
+                "normals",
+                np.asarray(normals, dtype=float).tolist(),
+                f"{len(array)} non-zero (3,) normals, one per point",
+            )
+        normal_array /= lengths[:, None]
     off_plane = np.abs(array[:, 2])
+    if kind == "grasp":
+        off_plane = np.zeros(len(array))
     if off_plane.max() > PLANARITY_TOLERANCE:
         worst = int(np.argmax(off_plane))
         raise InvalidSurfaceError(
@@ -863,7 +1142,8 @@ def custom_surface(
             f"|z| <= {PLANARITY_TOLERANCE} m (points lie in the plane z = 0 "
             "of the surface frame)",
         )
-    array[:, 2] = 0.0
+    if kind != "grasp":
+        array[:, 2] = 0.0
     rotation = pin.utils.rpyToMatrix(*vectors["rpy"])
     return ContactSurface(
         name=name,
@@ -871,6 +1151,7 @@ def custom_surface(
         offset=pin.SE3(rotation, vectors["position"]),
         points=array,
         kind=kind,
+        normals=normal_array,
     )
 
 

@@ -1,21 +1,29 @@
 """The talos scenarios of the posture-fidelity issue, as users wrote them.
 
 Staggered feet, a wide yawed stance, a 15 degree slope, a 20 cm step, a
-palm on a table at 0.75 m, two palms on a table, a hand on a side wall,
-pulling a handle and a foot on a wall (``tests/data``; the box squeeze
-is the shipped ``talos_squeeze_box``). Each is solved static and robust
-(lozenge 1.0) with self-collisions and the default environment, then
-checked by :func:`posegen.verify.verify_posture` (Pinocchio, coal on the
-meshes, a separate equilibrium SOCP), not by the NLP's own values.
+palm on a table at 0.75 m, two palms on a table, a hand and a palm on a
+side wall, pulling a handle and a foot on a wall (``tests/data``; the
+box squeeze is the shipped ``talos_squeeze_box``, the bar grasp
+``talos_bar_grasp``). Each is solved static and robust (lozenge 1.0)
+with self-collisions and the default environment, then checked by
+:func:`posegen.verify.verify_posture` (Pinocchio, coal on the meshes, a
+separate equilibrium SOCP), not by the NLP's own values.
+
+The palm on the side wall must turn outward: at the reference posture
+it faces the thigh, half a turn from its target, where the contact rows
+cannot turn it (:func:`posegen.solve.orienting_start`).
 """
 
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from posegen import parse_scenario, solve_posture
+from posegen import InvalidInputError, parse_scenario, solve_posture
+from posegen.solve import flipped_contacts, orienting_start
 from posegen.verify import verify_posture
+from robots import surface_placement
 
 DOCUMENTS = json.loads(
     (Path(__file__).parent / "data" / "talos_user_scenarios.json").read_text()
@@ -32,3 +40,30 @@ def test_user_scenario_solves_and_verifies(document, robust):
     assert solution.iterations < 100
     report = verify_posture(solution)
     assert report.ok, report.summary()
+
+
+def test_palm_facing_away_gets_an_orienting_start():
+    (document,) = [d for d in DOCUMENTS if d["name"] == "side_wall_palm"]
+    problem = parse_scenario(document).build(robust=False)
+    assert flipped_contacts(problem) == ["right_palm normal sign"]
+    q = orienting_start(problem)
+    assert q is not None
+    (palm,) = [t for t in problem.targets if t.surface.name == "right_palm"]
+    robot = problem.robot
+    start = surface_placement(robot, palm.surface, problem.reference)
+    turned = surface_placement(robot, palm.surface, q)
+    # Pinocchio, not the NLP: the palm faced the thigh, now the wall.
+    assert start.rotation[:, 2] @ palm.normal < -0.9
+    assert turned.rotation[:, 2] @ palm.normal > np.cos(np.radians(5.0))
+    assert (
+        np.linalg.norm(turned.translation - palm.placement.translation) < 0.01
+    )
+    assert flipped_contacts(problem, q) == []
+
+
+def test_orienting_start_rejects_bad_input():
+    problem = parse_scenario(DOCUMENTS[0]).build(robust=False)
+    with pytest.raises(InvalidInputError, match="regularization.*>= 0"):
+        orienting_start(problem, regularization=-1.0)
+    with pytest.raises(InvalidInputError, match=f"{problem.nq} entries"):
+        orienting_start(problem, np.zeros(3))

@@ -1,7 +1,9 @@
 r"""Friction cones of every contact force, every force set.
 
 For a scaled force :math:`\phi` at a contact of rotation :math:`(t_1,
-t_2, n)` and friction :math:`\mu` (NLP parameters):
+t_2, n)` and friction :math:`\mu` (NLP parameters; the rotation is the
+target's, times a constant point frame :math:`L_k` whose z axis is the
+point's own normal for a grasp surface, :math:`R_t L_k`):
 
 * ``"pyramid"`` (default): :math:`n^T\phi \ge 0` and the
   :math:`n_s`-sided pyramid inscribed in the circular cone,
@@ -21,6 +23,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+
+from robust_region.contacts import frame_from_normal
 
 from ..blocks import BuildContext, Constraint, Rows
 from ..exceptions import InvalidInputError
@@ -105,10 +109,16 @@ class FrictionCones(Constraint):
             for t, target in enumerate(ctx.data.targets):
                 rotation = ctx.target_rotation(t)
                 friction = ctx.target_friction(t)
-                for _ in range(len(target.surface.points)):
+                normals = target.surface.normals
+                for k in range(len(target.surface.points)):
+                    point_rotation = (
+                        rotation
+                        if normals is None
+                        else rotation @ ca.DM(frame_from_normal(normals[k]))
+                    )
                     rows = friction_rows(
                         force_set[3 * index : 3 * index + 3],
-                        rotation,
+                        point_rotation,
                         friction,
                         self.cone,
                         int(self.sides),

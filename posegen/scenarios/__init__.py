@@ -11,6 +11,7 @@ bare names wherever it takes a scenario file::
 ``talos_feet_hand``    both feet and the right hand on a wall
 ``talos_foot_hand``    the left foot and the right hand on a table edge
 ``talos_squeeze_box``  both feet and two palms squeezing a box
+``talos_bar_grasp``    both feet and both grippers grasping a rail at 1 m
 ``g1_feet_palm``       g1: both feet and the right palm on a table
 ``romeo_step_hand``    romeo: a foot on a 0.1 m step, the left palm on a
                        wall
