@@ -11,11 +11,20 @@ realises the contacts by construction.
    pairs already that close there, e.g. fingers) is rejected.
 2. The contact surfaces of a *family* (:data:`FAMILIES`) are placed where
    the witness has them. The whole witness is first re-oriented so that
-   the primary support (a foot, or the knees) is flat, then shifted so
-   that its lowest contact point is at :math:`z = 0`; the other contacts
-   keep their tilt (slopes, steps, tables, walls). Every contact normal
-   must point against gravity or be horizontal (a wall), and at least one
-   support must have :math:`n_z > 0.7`.
+   the primary support (a foot) is flat, then shifted so that its lowest
+   contact point is at :math:`z = 0`; the other contacts keep their tilt
+   (slopes, steps, tables, walls). Every contact normal must point
+   against gravity or be horizontal (a wall), and at least one support
+   must have :math:`n_z > 0.7`.
+
+   The ``kneeling`` family is not sampled but built
+   (:mod:`kneeling`): a template of kneeling joint angles (one knee and
+   the other foot, both knees and the toes, or both knees and the palms
+   or fists) is solved by inverse kinematics for its contacts on the
+   floor, the NLP's polytope of every other link above it, and the
+   meshes and the NLP's polytopes apart; knees, toes and fists touch the
+   floor along an edge of their hull (custom surfaces with the floor's
+   normal), soles and palms lie flat on it.
 3. The scenario is kept only if the whole-body static equilibrium LP at
    :math:`q_w` (:func:`witness_forces`) is feasible:
 
@@ -53,7 +62,7 @@ import math
 import sys
 import time
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -68,6 +77,7 @@ for _path in (ROOT, ROOT / "benchmarks"):
         sys.path.insert(0, str(_path))
 
 from common import write_text_atomic  # noqa: E402
+from kneeling import KNEEL_VARIANTS, KneelIK  # noqa: E402
 
 from posegen import (  # noqa: E402
     ContactTarget,
@@ -75,10 +85,8 @@ from posegen import (  # noqa: E402
     build_posture_problem,
     solve_posture,
 )
-from posegen.meshes import (  # noqa: E402
-    environment_penetration,
-    hull_world_points,
-)
+from posegen.bodies import CollisionGeometry  # noqa: E402
+from posegen.meshes import environment_penetration  # noqa: E402
 from posegen.problem import (  # noqa: E402
     DEFAULT_COLLISION_GEOMETRY,
     DEFAULT_CONE_SIDES,
@@ -88,12 +96,17 @@ from posegen.problem import (  # noqa: E402
 )
 from posegen.verify import verify_posture  # noqa: E402
 from robots import (  # noqa: E402
+    ContactSurface,
     RobotModel,
     check_collisions,
     load_robot,
     surface_placement,
 )
-from robust_region.accelerations import AccelerationSet, lozenge  # noqa: E402
+from robust_region.accelerations import (  # noqa: E402
+    STANDARD_GRAVITY,
+    AccelerationSet,
+    lozenge,
+)
 from robust_region.feasibility import is_in_equilibrium  # noqa: E402
 
 logger = logging.getLogger("posture_suite")
@@ -104,11 +117,12 @@ FAMILIES: dict[str, str] = {
     "feet_hand": "both feet + one hand point or palm (table or wall)",
     "feet_palms": "both feet + both palms",
     "foot_hand": "one foot + one hand point or palm",
-    "knees_hands": "both knees (kneeling witness) + both hand points",
+    "kneeling": "one or both knees + the other foot, the toes or the "
+    "hands (IK-built witness, see kneeling.KNEEL_VARIANTS)",
 }
 
 #: Gravity [m/s^2].
-GRAVITY = np.array([0.0, 0.0, -9.81])
+GRAVITY = STANDARD_GRAVITY
 
 #: Robust lateral amplitudes tried, largest first [m/s^2].
 GM_LADDER: tuple[float, ...] = (1.5, 1.0, 0.5)
@@ -139,9 +153,6 @@ WITNESS_CONE_SIDES = 8
 #: so that the witness is strictly inside the NLP's torque bounds).
 WITNESS_TORQUE_RATIO = 0.9
 
-#: Kneeling flexion of the knee joints of the kneeling witness [rad].
-KNEEL_FLEXION = (1.3, 1.7)
-
 #: Mean normal of the support is clipped to this [-] before flattening.
 _EPS = 1e-12
 
@@ -170,6 +181,8 @@ class SuiteScenario:
             safeguard: :data:`FORCE_LIMIT_FACTOR` times the weight, an
             actuator-strength bound that keeps the regions of bilateral
             stances, e.g. palms on opposite walls, bounded).
+        variant: The kneeling variant (:data:`kneeling.KNEEL_VARIANTS`)
+            of a ``kneeling`` scenario, else None.
     """
 
     name: str
@@ -180,6 +193,7 @@ class SuiteScenario:
     forces: np.ndarray
     gm: float | None
     force_limit: float | None = None
+    variant: str | None = None
 
     @property
     def accelerations(self) -> AccelerationSet | None:
@@ -192,17 +206,25 @@ class SuiteScenario:
         return len(self.targets)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready description (targets as position + rotation)."""
+        """JSON-ready description (targets as position + rotation).
+
+        A surface that is not the robot's catalog surface of that name
+        (the knee, toe and fist edges of ``kneeling``) is written inline, as
+        :mod:`posegen.scenario` reads it: ``{"name", "frame", "offset":
+        {"position", "rpy"}, "points"}`` [m, rad].
+        """
+        catalog = load_robot(self.robot).surfaces
         return {
             "name": self.name,
             "robot": self.robot,
             "family": self.family,
+            "variant": self.variant,
             "gm": self.gm,
             "force_limit": self.force_limit,
             "witness": self.witness.tolist(),
             "contacts": [
                 {
-                    "surface": t.surface.name,
+                    "surface": _surface_entry(t.surface, catalog),
                     "kind": t.kind,
                     "friction": t.friction,
                     "position": t.placement.translation.tolist(),
@@ -211,6 +233,32 @@ class SuiteScenario:
                 for t in self.targets
             ],
         }
+
+
+def _surface_entry(
+    surface: ContactSurface, catalog: Mapping[str, ContactSurface]
+) -> str | dict[str, Any]:
+    """A surface's name if it is the catalog's, else its inline object."""
+    known = catalog.get(surface.name)
+    if (
+        known is not None
+        and known.frame == surface.frame
+        and known.kind == surface.kind
+        and known.points.shape == surface.points.shape
+        and np.allclose(known.points, surface.points)
+        and np.allclose(known.offset.homogeneous, surface.offset.homogeneous)
+    ):
+        return surface.name
+    return {
+        "name": surface.name,
+        "frame": surface.frame,
+        "offset": {
+            "position": surface.offset.translation.tolist(),
+            "rpy": pin.rpy.matrixToRpy(surface.offset.rotation).tolist(),
+        },
+        "points": surface.points.tolist(),
+        "kind": surface.kind,
+    }
 
 
 @dataclass
@@ -222,12 +270,14 @@ class GenerationStats:
         kept: Scenarios kept.
         rejected: Rejection reasons (``(family, reason)`` -> count).
         static_only: Kept scenarios without a robust G.
+        variants: Kept ``kneeling`` scenarios per variant.
     """
 
     attempts: Counter[str] = field(default_factory=Counter)
     kept: Counter[str] = field(default_factory=Counter)
     rejected: Counter[tuple[str, str]] = field(default_factory=Counter)
     static_only: Counter[str] = field(default_factory=Counter)
+    variants: Counter[str] = field(default_factory=Counter)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary."""
@@ -235,6 +285,7 @@ class GenerationStats:
             "attempts": dict(self.attempts),
             "kept": dict(self.kept),
             "static_only": dict(self.static_only),
+            "kneeling_variants": dict(self.variants),
             "rejected": {
                 f"{family}: {reason}": n
                 for (family, reason), n in sorted(self.rejected.items())
@@ -268,40 +319,6 @@ def _arm_q_indices(robot: RobotModel) -> set[int]:
         supports.append(set(model.supports[frame.parentJoint]))
     arm_joints = (supports[0] ^ supports[1]) - {0}
     return {model.joints[j].idx_q for j in arm_joints if model.joints[j].nq}
-
-
-def _knee_q_indices(robot: RobotModel) -> list[tuple[int, float]]:
-    """``(idx_q, sign)`` of the knee joints (name contains "knee").
-
-    The sign is the direction of the larger joint range from the
-    reference, the flexion direction.
-    """
-    model = robot.model
-    reference = robot.reference_posture()
-    result = []
-    for j, name in enumerate(model.names):
-        joint = model.joints[j]
-        if "knee" not in name.lower() or joint.nq != 1:
-            continue
-        i = joint.idx_q
-        up = robot.upper_limits[i] - reference[i]
-        down = reference[i] - robot.lower_limits[i]
-        result.append((i, 1.0 if up >= down else -1.0))
-    return result
-
-
-def _lowest_foot_point(robot: RobotModel, q: np.ndarray) -> float:
-    """Lowest hull point height [m] of the sole links at ``q``."""
-    model = robot.model
-    joints = {
-        model.frames[model.getFrameId(robot.surfaces[name].frame)].parentJoint
-        for name in ("left_foot", "right_foot")
-    }
-    return min(
-        float(points[:, 2].min())
-        for parent, points in hull_world_points(robot, q)
-        if parent in joints
-    )
 
 
 def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -548,9 +565,12 @@ def _contacts_of(family: str, rng: np.random.Generator) -> tuple[str, ...]:
     if family == "foot_hand":
         other = "right" if side == "left" else "left"
         return (f"{side}_foot", f"{other}_{hand}")
-    if family == "knees_hands":
-        return ("left_knee", "right_knee", "left_hand", "right_hand")
     raise ValueError(f"unknown family {family!r}; one of {list(FAMILIES)}")
+
+
+#: A witness: configuration, contact targets, contact forces [N] and the
+#: kneeling variant (None for the other families).
+Witness = tuple[np.ndarray, tuple[ContactTarget, ...], np.ndarray, str | None]
 
 
 class _Generator:
@@ -561,13 +581,26 @@ class _Generator:
         self.reference = robot.reference_posture("half_sitting")
         self.perturbed = _perturbed_indices(robot)
         self.arms = _arm_q_indices(robot)
-        self.knees = _knee_q_indices(robot)
         report = check_collisions(robot, self.reference)
         self.reference_distances = np.array(report.distances)
         self.mass = robot_mass(robot)
         self.force_limit = (
             FORCE_LIMIT_FACTOR * self.mass * float(np.linalg.norm(GRAVITY))
         )
+        self._kneel: KneelIK | None = None
+
+    @property
+    def kneel(self) -> KneelIK:
+        """The kneeling witness builder (built on first use)."""
+        if self._kneel is None:
+            self._kneel = KneelIK(
+                self.robot,
+                self.reference,
+                self.perturbed,
+                mesh_clearance=MESH_CLEARANCE,
+                gravity=GRAVITY,
+            )
+        return self._kneel
 
     def sample_witness(
         self, family: str, rng: np.random.Generator
@@ -579,11 +612,6 @@ class _Generator:
         for idx_q, _ in self.perturbed:
             noise = ARM_NOISE if hands and idx_q in self.arms else JOINT_NOISE
             q[idx_q] += rng.uniform(-noise, noise)
-        if family == "knees_hands":
-            for idx_q, sign in self.knees:
-                q[idx_q] = self.reference[idx_q] + sign * rng.uniform(
-                    *KNEEL_FLEXION
-                )
         q[7:] = np.clip(q[7:], robot.lower_limits[7:], robot.upper_limits[7:])
         return q
 
@@ -633,65 +661,59 @@ class _Generator:
                 return gm
         return None
 
-    def lift_toes(
-        self,
-        q: np.ndarray,
-        surfaces: Sequence[str],
-        frictions: Sequence[float],
-        primary: Sequence[str],
-    ) -> np.ndarray:
-        """Set each ankle below a knee to the limit that lifts the feet.
-
-        The ankle joint is the child of the knee joint; of its two
-        limits, the one whose placed witness has the highest lowest foot
-        hull vertex is kept.
-        """
-        model = self.robot.model
-        best = q
-        best_height = -np.inf
-        ankles = [
-            model.joints[j].idx_q
-            for j in range(1, model.njoints)
-            if model.joints[j].nq == 1
-            and any(
-                model.joints[model.parents[j]].idx_q == i
-                for i, _ in self.knees
-            )
-        ]
-        for side in (self.robot.lower_limits, self.robot.upper_limits):
-            candidate = q.copy()
-            for i in ankles:
-                candidate[i] = 0.9 * side[i] + 0.1 * self.reference[i]
-            placed, _ = self.place(candidate, surfaces, frictions, primary)
-            height = _lowest_foot_point(self.robot, placed)
-            if height > best_height:
-                best, best_height = candidate, height
-        return best
-
     def attempt(
         self, family: str, rng: np.random.Generator
-    ) -> tuple[tuple[np.ndarray, tuple[ContactTarget, ...], np.ndarray], str]:
+    ) -> tuple[Witness | None, str]:
         """One witness; returns ``(result or None, rejection reason)``."""
+        if family == "kneeling":
+            return self._attempt_kneeling(rng)
         surfaces = _contacts_of(family, rng)
         frictions = [float(rng.uniform(*FRICTION_RANGE)) for _ in surfaces]
         q = self.sample_witness(family, rng)
-        supports = [s for s in surfaces if "foot" in s or "knee" in s]
-        primary = (
-            [str(rng.choice(supports))]
-            if "foot" in supports[0]
-            else (supports)
-        )
-        if family == "knees_hands":
-            # Kneeling with the shins near the floor: point the feet
-            # along the shins (the ankle limit that lifts the toes most).
-            q = self.lift_toes(q, surfaces, frictions, primary)
+        supports = [s for s in surfaces if "foot" in s]
+        primary = [str(rng.choice(supports))]
         if not self.collision_free(q):
             return None, "self collision"
         q, targets = self.place(q, surfaces, frictions, primary)
-        normals = {t.surface.name: t.normal for t in targets}
-        if not any(normals[s][2] > UPWARD_NZ for s in supports):
+        return self._accept(q, targets, None)
+
+    def _attempt_kneeling(
+        self, rng: np.random.Generator
+    ) -> tuple[Witness | None, str]:
+        """One kneeling witness, built by IK (:mod:`kneeling`).
+
+        The variant is drawn uniformly; a ``knees_hands`` witness whose
+        IK does not reach the floor with the drawn hand surface (hand
+        point or palm) is tried once with the other one, from the same
+        template.
+        """
+        variant = str(rng.choice(list(KNEEL_VARIANTS)))
+        spec = self.kneel.spec(variant, rng)
+        q, reason = self.kneel.solve(spec)
+        if q is None and variant == "knees_hands":
+            spec = self.kneel.other_hands(spec)
+            q, reason = self.kneel.solve(spec)
+        if q is None:
+            return None, reason
+        frictions = [
+            float(rng.uniform(*FRICTION_RANGE)) for _ in spec.contacts
+        ]
+        q, targets = self.kneel.targets(spec, q, frictions)
+        if not self.collision_free(q):
+            return None, "self collision"
+        return self._accept(q, targets, variant)
+
+    def _accept(
+        self,
+        q: np.ndarray,
+        targets: tuple[ContactTarget, ...],
+        variant: str | None,
+    ) -> tuple[Witness | None, str]:
+        """The checks every witness passes (see the module docstring)."""
+        normals = [t.normal for t in targets]
+        if not any(n[2] > UPWARD_NZ for n in normals):
             return None, "no upward support"
-        if any(n[2] < WALL_NZ for n in normals.values()):
+        if any(n[2] < WALL_NZ for n in normals):
             return None, "normal against gravity"
         # The witness must also be feasible for the environment the
         # library builds from these contacts (floor, support patches).
@@ -709,7 +731,7 @@ class _Generator:
         )
         if forces is None:
             return None, "force LP infeasible"
-        return (q, targets, forces), ""
+        return (q, targets, forces, variant), ""
 
 
 def generate_scenarios(
@@ -740,6 +762,11 @@ def generate_scenarios(
         The kept scenarios (fewer than ``count`` only if every family
         gave up).
     """
+    for family in families:
+        if family not in FAMILIES:
+            raise ValueError(
+                f"unknown family {family!r}; one of {list(FAMILIES)}"
+            )
     robot = load_robot(robot_name)
     generator = _Generator(robot)
     stats = stats if stats is not None else GenerationStats()
@@ -765,9 +792,11 @@ def generate_scenarios(
             )
             active.remove(family)
             continue
-        q, targets, forces = result
+        q, targets, forces, variant = result
         gm = generator.robust_gm(q, targets)
         stats.kept[family] += 1
+        if variant is not None:
+            stats.variants[variant] += 1
         if gm is None:
             stats.static_only[family] += 1
         q.setflags(write=False)
@@ -782,6 +811,7 @@ def generate_scenarios(
                 forces=forces,
                 gm=gm,
                 force_limit=generator.force_limit,
+                variant=variant,
             )
         )
         turn += 1
@@ -837,7 +867,7 @@ def build_scenario_problem(
     robust: bool,
     *,
     formulation: Formulation = "region",
-    collision_geometry: str = DEFAULT_COLLISION_GEOMETRY,
+    collision_geometry: CollisionGeometry = DEFAULT_COLLISION_GEOMETRY,
 ) -> Any:
     """The suite's posture problem of a scenario (static or robust).
 
@@ -864,7 +894,7 @@ def solve_scenario(
     scenario: SuiteScenario,
     robust: bool,
     *,
-    collision_geometry: str = DEFAULT_COLLISION_GEOMETRY,
+    collision_geometry: CollisionGeometry = DEFAULT_COLLISION_GEOMETRY,
     **ipopt_options: Any,
 ) -> dict[str, Any]:
     """Build, solve and verify the static or robust posture.
@@ -939,7 +969,7 @@ def run_suite(
     *,
     modes: Sequence[str] = ("static", "robust"),
     progress: bool = True,
-    collision_geometry: str = DEFAULT_COLLISION_GEOMETRY,
+    collision_geometry: CollisionGeometry = DEFAULT_COLLISION_GEOMETRY,
     **ipopt_options: Any,
 ) -> list[dict[str, Any]]:
     """Solve and verify every scenario in every mode.
@@ -963,6 +993,7 @@ def run_suite(
             "name": scenario.name,
             "robot": scenario.robot,
             "family": scenario.family,
+            "variant": scenario.variant,
             "n_contacts": scenario.n_contacts,
             "gm": scenario.gm,
         }
@@ -1026,6 +1057,49 @@ def summary_table(
         lines.append("  (none)")
     for reason, n in reasons.most_common():
         lines.append(f"  {n:3d}  {reason}")
+    return "\n".join(lines)
+
+
+def family_table(
+    records: Sequence[dict[str, Any]], modes: Sequence[str]
+) -> str:
+    """Markdown table per family (kneeling also per variant) and robot.
+
+    Each cell is ``verified / attempted`` in that mode; the last column is
+    the largest mesh penetration (self or environment) of the verified
+    postures [mm].
+    """
+    header = " | ".join(f"{mode} verified" for mode in modes)
+    lines = [
+        f"| family | robot | scenarios | {header} | max penetration [mm] |",
+        "|---|---|---|" + "---|" * len(modes) + "---|",
+    ]
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for record in records:
+        family = record["family"]
+        if record.get("variant"):
+            family = f"{family}: {record['variant']}"
+        for robot in (record["robot"], "all"):
+            groups.setdefault((family, robot), []).append(record)
+    for (family, robot), rows in sorted(groups.items()):
+        cells = []
+        depths = []
+        for mode in modes:
+            attempted = [
+                r[mode] for r in rows if r[mode]["status"] != "skipped"
+            ]
+            verified = [e for e in attempted if e["verified"]]
+            depths += [
+                e["worst_penetration"]
+                for e in verified
+                if e["worst_penetration"] is not None
+            ]
+            cells.append(f"{len(verified)}/{len(attempted)}")
+        depth = f"{1e3 * max(depths):.2f}" if depths else "-"
+        lines.append(
+            f"| {family} | {robot} | {len(rows)} | {' | '.join(cells)} "
+            f"| {depth} |"
+        )
     return "\n".join(lines)
 
 
@@ -1094,6 +1168,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     table = summary_table(records, args.modes)
     print(table)
+    print(family_table(records, args.modes))
     write_json_atomic(
         args.out,
         {
@@ -1144,12 +1219,20 @@ def markdown_report(
         "patches) and a force distribution with friction, torque and force "
         "limits exists at the witness (an LP); the robust G is the largest "
         "lozenge of 0.5, 1.0, 1.5 m/s^2 under which the witness CoM is "
-        "robust. Solves start from the reference posture, never from the "
+        "robust. Kneeling witnesses are built by inverse kinematics "
+        "(knees, toes, fists on the floor along an edge of their hull, "
+        "soles and palms flat; every other link's NLP polytope above the "
+        "floor; meshes and NLP polytopes apart) instead of being sampled. "
+        "Solves start from the reference posture, never from the "
         "witness. A success is a posture solved and verified by "
         "`posegen.verify` (Pinocchio, coal on the meshes, a separate "
         "equilibrium SOCP).",
         "",
         table.replace("\nFailures by reason:", "\n**Failures by reason:**"),
+        "",
+        "By family (`kneeling` by variant, see `benchmarks/kneeling.py`):",
+        "",
+        family_table(records, args.modes),
         "",
         "Generation (attempts, kept, rejections by reason):",
         "",

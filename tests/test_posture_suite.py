@@ -9,11 +9,17 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import coal
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from robots import check_collisions, load_robot, surface_placement
+from robots import (
+    check_collisions,
+    custom_surface,
+    load_robot,
+    surface_placement,
+)
 
 PATH = Path(__file__).resolve().parents[1] / "benchmarks/posture_suite.py"
 ROBOTS = ("talos", "g1", "romeo")
@@ -30,6 +36,7 @@ def _load_module() -> Any:
 
 
 suite = _load_module()
+EDGE_GAP = sys.modules["kneeling"].EDGE_GAP
 
 
 @pytest.fixture(scope="module")
@@ -184,6 +191,153 @@ def test_runner_static_and_robust_verified(
 
 
 #: Verified postures of the seeded subset per mode, measured (seed 0,
-#: fresh polytope fits, 2 mm self-collision margin). The miss:
-#: g1_knees_hands_004 static (Infeasible_Problem_Detected: environment).
-MEASURED = {"static": 14, "robust": 12}
+#: fresh polytope fits, 2 mm self-collision margin): 15 of 15 static and
+#: 12 of 12 robust (talos_feet_000, g1_feet_hand_001 and
+#: romeo_kneeling_004 have no robust G). Before the kneeling family was
+#: built by IK the 5th scenario of each robot was talos_feet_004,
+#: g1_knees_hands_004 (its static solve failed) and romeo_feet_004, and
+#: the counts were 14 of 15 static, 13 of 13 robust.
+MEASURED = {"static": 15, "robust": 12}
+
+
+@pytest.fixture(scope="module")
+def kneeling() -> list[Any]:
+    """Kneeling scenarios, 2 per robot (seed 3)."""
+    return [
+        scenario
+        for robot in ROBOTS
+        for scenario in suite.generate_scenarios(
+            robot, 2, 3, families=["kneeling"]
+        )
+    ]
+
+
+def _floor_distances(robot: Any, q: np.ndarray) -> dict[int, float]:
+    """Signed distance [m] of each joint's meshes to the floor z = 0.
+
+    coal on the collision hulls against a half-space, independently of
+    posegen.meshes.
+    """
+    model = robot.model
+    data = model.createData()
+    geometry_data = pin.GeometryData(robot.collision_model)
+    pin.updateGeometryPlacements(
+        model, data, robot.collision_model, geometry_data, q
+    )
+    floor = coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0)
+    identity = coal.Transform3s()
+    request = coal.DistanceRequest()
+    request.enable_signed_distance = True
+    out: dict[int, float] = {}
+    objects = robot.collision_model.geometryObjects
+    for k, placement in enumerate(geometry_data.oMg):
+        result = coal.DistanceResult()
+        transform = coal.Transform3s(placement.rotation, placement.translation)
+        distance = coal.distance(
+            robot.hulls[k], transform, floor, identity, request, result
+        )
+        joint = int(objects[k].parentJoint)
+        out[joint] = min(out.get(joint, np.inf), float(distance))
+    return out
+
+
+def test_kneeling_family_generated(kneeling: list[Any]) -> None:
+    """Every robot gets kneeling scenarios, each with a knee down."""
+    assert {s.robot for s in kneeling} == set(ROBOTS)
+    for scenario in kneeling:
+        assert scenario.family == "kneeling"
+        assert scenario.variant in suite.KNEEL_VARIANTS
+        names = [t.surface.name for t in scenario.targets]
+        assert any(name.endswith("_kneecap") for name in names), names
+
+
+def test_kneeling_witness_on_the_floor(kneeling: list[Any]) -> None:
+    """Kneeling witnesses: edge contacts touch the floor, no mesh below.
+
+    Independent route: coal distances of the collision hulls to the
+    half-space z <= 0, and of each edge contact point to its link's hulls.
+    """
+    for scenario in kneeling:
+        robot = load_robot(scenario.robot)
+        model = robot.model
+        q = scenario.witness
+        floor = _floor_distances(robot, q)
+        # No mesh below the floor (1e-6 m), contacts or not.
+        assert min(floor.values()) >= -1e-6, (scenario.name, floor)
+        for target in scenario.targets:
+            frame = model.frames[model.getFrameId(target.surface.frame)]
+            joint = int(frame.parentJoint)
+            points = target.world_points
+            # On the floor: soles and palms to the IK's tolerance (1e-6
+            # m), edge contacts are projected on it.
+            assert np.all(np.abs(points[:, 2]) <= 1e-6), scenario.name
+            # Every contact link touches the floor.
+            assert floor[joint] <= EDGE_GAP + 1e-6, (scenario.name, joint)
+            if not target.surface.name.endswith(
+                ("_kneecap", "_toes", "_fist")
+            ):
+                continue
+            assert np.all(np.abs(points[:, 2]) <= 1e-9), scenario.name
+            assert target.normal[2] > 1.0 - 1e-9
+            # Each edge point is within EDGE_GAP of its link's hulls.
+            data = model.createData()
+            geometry_data = pin.GeometryData(robot.collision_model)
+            pin.updateGeometryPlacements(
+                model, data, robot.collision_model, geometry_data, q
+            )
+            objects = robot.collision_model.geometryObjects
+            for point in points:
+                nearest = np.inf
+                for k, placement in enumerate(geometry_data.oMg):
+                    if int(objects[k].parentJoint) != joint:
+                        continue
+                    result = coal.DistanceResult()
+                    nearest = min(
+                        nearest,
+                        coal.distance(
+                            robot.hulls[k],
+                            coal.Transform3s(
+                                placement.rotation, placement.translation
+                            ),
+                            coal.Sphere(1e-9),
+                            coal.Transform3s(np.eye(3), point),
+                            coal.DistanceRequest(),
+                            result,
+                        ),
+                    )
+                assert nearest <= EDGE_GAP + 1e-6, (scenario.name, nearest)
+
+
+def test_kneeling_inline_surfaces_round_trip(kneeling: list[Any]) -> None:
+    """to_dict writes the edge surfaces inline; custom_surface rebuilds
+    them at the same world points."""
+    for scenario in kneeling:
+        robot = load_robot(scenario.robot)
+        entries = scenario.to_dict()["contacts"]
+        for target, entry in zip(scenario.targets, entries):
+            spec = entry["surface"]
+            if isinstance(spec, str):
+                assert spec in robot.surfaces
+                continue
+            surface = custom_surface(
+                robot,
+                spec["name"],
+                spec["frame"],
+                spec["offset"]["position"],
+                spec["offset"]["rpy"],
+                spec["points"],
+                spec["kind"],
+            )
+            placement = surface_placement(robot, surface, scenario.witness)
+            assert np.allclose(
+                surface.world_points(placement),
+                target.world_points,
+                atol=1e-9,
+            )
+
+
+def test_unknown_kneeling_variant() -> None:
+    """An unknown kneeling variant raises ValueError naming the valid ones."""
+    generator = suite._Generator(load_robot("g1"))
+    with pytest.raises(ValueError, match="unknown kneeling variant 'sit'"):
+        generator.kneel.spec("sit", np.random.default_rng(0))
