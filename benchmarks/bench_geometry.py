@@ -18,6 +18,17 @@ its median over the runs; the target is a ratio of at most 2 at 0.1 %
 ``robust_polyhedron`` per case checks that ``region.timings`` gives the
 same picture.
 
+**Curved boundaries** (issue 13 item 2), in the same run: "before" is
+Algorithm 1 on the region itself (the engine above, as
+``robust_polyhedron`` ran it before the CoM ball was cut exactly), "after"
+is ``robust_polyhedron`` (Algorithm 1 on the relaxation with twice the
+ball's radius, gaps of the intersections with the ball, then the ball
+polytopes; :mod:`robust_region.curved`). For each case and gap: the
+iterations, SOCPs and wall time of both (medians), and the same at 1 %
+on two classes of random stances with the default budget
+(``DEFAULT_MAX_ITER_3D``): ``examples.random_stance`` (the class the tests
+use) and random bilateral grasps bounded by their CoM ball.
+
 The script uses the public API only, so that the same file measures the
 code before and after a change (``PYTHONPATH=<old checkout> python
 benchmarks/bench_geometry.py``).
@@ -37,10 +48,12 @@ from common import print_rows, quick_flag, row, write_json
 
 from robust_region import accelerations as acc
 from robust_region import examples
+from robust_region.exceptions import NoEquilibriumError
 from robust_region.projection3d import RecursiveProjection3D
-from robust_region.region import robust_polyhedron
+from robust_region.region import DEFAULT_MAX_ITER_3D, robust_polyhedron
 from robust_region.socp import build_support_problem
 from robust_region.solver import SupportOracle, fast_solver_options
+from robust_region.stance import ComBall, Contact, Stance
 
 GM = 0.55  # lozenge amplitude [m/s^2]
 TARGET_RATIO = 2.0  # total / SOCP time at 0.1 % [-]
@@ -54,6 +67,9 @@ CASES: dict[str, Callable[[], Any]] = {
 MAX_ITER = 30000  # iterations; the grasp needs ~10^4 at 0.1 %
 TIME_LIMIT = 240.0  # [s] per run (the code before issue 13 needs it)
 QUICK_MAX_ITER = 150  # iterations per run in the quick mode
+#: Random stances per class (full, quick) and the lozenge of G [m/s^2].
+RANDOM_STANCES = (20, 3)
+RANDOM_GM = 0.5
 
 
 def one_run(
@@ -154,6 +170,135 @@ def region_check(
     }
 
 
+def curved_run(
+    stance: Any, tol: float, max_iter: int, time_limit: float
+) -> dict[str, Any]:
+    """``robust_polyhedron`` (the CoM ball cut exactly), one run.
+
+    Returns:
+        Iterations, SOCPs, wall times [s] (total, SOCP, ball polytopes),
+        the gap reached and the size of the returned pair.
+    """
+    region = robust_polyhedron(
+        stance,
+        acc.lozenge(GM),
+        tol=tol,
+        max_iter=max_iter,
+        time_limit=time_limit,
+    )
+    return {
+        "iterations": region.iterations,
+        "solver_calls": region.solver_calls,
+        "wall_s": region.time_s,
+        "socp_wall_s": float(region.timings["socp"]),
+        "ball_wall_s": float(region.timings.get("ball", 0.0)),
+        "relative_gap": region.relative_gap,
+        "stop_reason": region.stop_reason,
+        "inner_vertices": int(region.inner.vertices.shape[0]),
+        "outer_facets": int(region.outer.b.shape[0]),
+    }
+
+
+def curved_summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Medians of the times over runs, counts of the last run."""
+    keys = ("wall_s", "socp_wall_s", "ball_wall_s")
+    out = {key: statistics.median(r[key] for r in runs) for key in keys}
+    out.update({k: v for k, v in runs[-1].items() if k not in keys})
+    out["runs"] = len(runs)
+    return out
+
+
+def bilateral_stance(rng: np.random.Generator) -> Stance:
+    """A random bilateral grasp bounded by its CoM ball (and a limit).
+
+    Two hands squeeze a vertical bar (0.2-0.5 m ahead, 0.8-1.5 m high,
+    0.06-0.2 m thick, friction 0.5-1), four foot corners on the ground;
+    CoM ball of radius 0.4-0.9 m, force limit of 0.5-2 weights.
+    """
+    x, z = rng.uniform(0.2, 0.5), rng.uniform(0.8, 1.3)
+    w, mu = rng.uniform(0.03, 0.1), rng.uniform(0.5, 1.0)
+    contacts = [
+        Contact((x, s * w, z + dz), (0, -s, 0), mu)
+        for s in (1, -1)
+        for dz in (0.0, 0.2)
+    ]
+    fx = rng.uniform(-0.2, 0.1)
+    contacts += [
+        Contact((fx + dx, dy, 0.0), (0, 0, 1), 0.6)
+        for dx in (0.0, 0.2)
+        for dy in (-0.05, 0.05)
+    ]
+    centre = (rng.uniform(0.0, 0.3), 0.0, rng.uniform(0.6, 1.0))
+    return Stance(
+        40.0,
+        (0, 0, -9.81),
+        contacts,
+        ComBall(centre, rng.uniform(0.4, 0.9)),
+        force_limit=40.0 * 9.81 * rng.uniform(0.5, 2.0),
+    )
+
+
+def random_class(
+    make: Callable[[np.random.Generator], Stance], count: int, seed: int
+) -> dict[str, Any]:
+    """Before and after at 1 % with the default budget, on random stances.
+
+    Stances without a robust region (``NoEquilibriumError``) are drawn
+    again.
+
+    Returns:
+        Per stance and in summary (medians, worst, share converged):
+        iterations, SOCPs and wall times [s] before and after.
+    """
+    rng = np.random.default_rng(seed)
+    before: list[dict[str, Any]] = []
+    after: list[dict[str, Any]] = []
+    while len(after) < count:
+        stance = make(rng)
+        G = acc.lozenge(RANDOM_GM, stance.gravity)
+        start = time.perf_counter()
+        try:
+            region = robust_polyhedron(stance, G, tol=1e-2)
+        except NoEquilibriumError:
+            continue
+        after.append(
+            {
+                "iterations": region.iterations,
+                "solver_calls": region.solver_calls,
+                "wall_s": time.perf_counter() - start,
+                "converged": region.converged,
+            }
+        )
+        problem = build_support_problem(stance, G.accelerations)
+        oracle = SupportOracle(problem, **fast_solver_options({}))
+        start = time.perf_counter()
+        engine = RecursiveProjection3D(oracle)
+        reason = engine.run(tol=1e-2, max_iter=DEFAULT_MAX_ITER_3D)
+        before.append(
+            {
+                "iterations": engine.iterations,
+                "solver_calls": oracle.calls,
+                "wall_s": time.perf_counter() - start,
+                "converged": reason == "tol",
+            }
+        )
+
+    def stats(rows: list[dict[str, Any]]) -> dict[str, Any]:
+        out: dict[str, Any] = {"count": len(rows)}
+        for key in ("iterations", "solver_calls", "wall_s"):
+            values = [r[key] for r in rows]
+            out[f"{key}_median"] = statistics.median(values)
+            out[f"{key}_max"] = max(values)
+        out["converged_share"] = sum(r["converged"] for r in rows) / len(rows)
+        return out
+
+    return {
+        "before": stats(before),
+        "after": stats(after),
+        "per_stance": {"before": before, "after": after},
+    }
+
+
 def main(quick: bool = False) -> dict[str, Any]:
     runs = 1 if quick else 3
     max_iter = QUICK_MAX_ITER if quick else MAX_ITER
@@ -177,7 +322,30 @@ def main(quick: bool = False) -> dict[str, Any]:
             entry[label]["region"] = region_check(
                 stance, tol, max_iter, TIME_LIMIT
             )
+            entry[label]["curved"] = curved_summary(
+                [
+                    curved_run(stance, tol, max_iter, TIME_LIMIT)
+                    for _ in range(runs)
+                ]
+            )
             stats = entry[label]
+            after = stats["curved"]
+            rows.append(
+                row(
+                    f"{name}: wall time to {100 * tol:g} % gap, after "
+                    "(CoM ball cut exactly)",
+                    after["wall_s"],
+                    "s",
+                    note=f"after: {after['iterations']} iterations, "
+                    f"{after['solver_calls']} SOCPs "
+                    f"({after['stop_reason']}, gap "
+                    f"{100 * after['relative_gap']:.3g} %), ball polytopes "
+                    f"{after['ball_wall_s']:.3g} s; before: "
+                    f"{stats['iterations']} iterations "
+                    f"({stats['stop_reason']}), {stats['wall_s']:.3g} s; "
+                    f"median of {runs}",
+                )
+            )
             rows.append(
                 row(
                     f"{name}: total / SOCP time to {100 * tol:g} % gap",
@@ -193,6 +361,31 @@ def main(quick: bool = False) -> dict[str, Any]:
                 )
             )
         result[name] = entry
+    count = RANDOM_STANCES[1] if quick else RANDOM_STANCES[0]
+    classes = {
+        "random_stance": random_class(examples.random_stance, count, 13),
+        "bilateral": random_class(bilateral_stance, count, 14),
+    }
+    result["random_classes"] = classes
+    for name, data in classes.items():
+        b, a = data["before"], data["after"]
+        rows.append(
+            row(
+                f"{name} x {a['count']}: iterations to 1 % gap, worst (after)",
+                a["iterations_max"],
+                "it",
+                target=float(DEFAULT_MAX_ITER_3D),
+                note=f"median {a['iterations_median']:g}, "
+                f"{100 * a['converged_share']:.0f} % converged, time "
+                f"median {a['wall_s_median']:.3g} s / worst "
+                f"{a['wall_s_max']:.3g} s; before: median "
+                f"{b['iterations_median']:g} / worst "
+                f"{b['iterations_max']} iterations, "
+                f"{100 * b['converged_share']:.0f} % converged, time "
+                f"median {b['wall_s_median']:.3g} s / worst "
+                f"{b['wall_s_max']:.3g} s",
+            )
+        )
     result["rows"] = rows
     write_json("bench_geometry", result)
     print_rows("Geometry versus SOCP time (Algorithm 1)", rows)

@@ -81,10 +81,14 @@ class HullChange(NamedTuple):
         removed: Face ids that no longer exist, shape ``(r,)``.
         changed: Face ids whose plane is new or moved, shape ``(c,)``:
             the new faces and the extended faces whose offset grew.
+        extended: Face ids that gained triangles without their plane
+            moving, shape ``(e,)`` (their uncertainty volume is the same,
+            their area is not).
     """
 
     removed: np.ndarray
     changed: np.ndarray
+    extended: np.ndarray = np.zeros(0, dtype=np.int64)
 
 
 def _grow(array: np.ndarray, size: int, fill: float | int) -> np.ndarray:
@@ -301,6 +305,39 @@ class IncrementalHull:
         plane = self.planes[faces]
         height = np.einsum("kx,kx->k", vertex, plane[:, :3]) + plane[:, 3]
         return vertex - height[:, None] * plane[:, :3]
+
+    def face_triangles(
+        self, faces: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The triangles of some faces.
+
+        Args:
+            faces: Face ids, shape ``(q,)``.
+
+        Returns:
+            ``(triangles, owner)``: the vertices [m] of each triangle,
+            counter-clockwise seen from outside, shape ``(t, 3, 3)``, and
+            the face of each, shape ``(t,)``.
+        """
+        tri, members = self.tri, self.face_tris
+        index: list[tuple[int, int, int]] = []
+        owner: list[int] = []
+        for f in faces.tolist():
+            triangles = members[f]
+            assert triangles is not None
+            index.extend(tri[t] for t in triangles)
+            owner.extend([f] * len(triangles))
+        vertices = np.array(index, dtype=np.int64).reshape(-1, 3)
+        return self.xyz[vertices], np.array(owner, dtype=np.int64)
+
+    def edges(self) -> np.ndarray:
+        """Edges of the triangulation (point indices), shape ``(e, 2)``.
+
+        The diagonals of merged faces are included.
+        """
+        _, tri, _ = self._arrays()
+        pairs = np.vstack([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+        return np.unique(np.sort(pairs, axis=1), axis=0)
 
     def _arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Alive triangles as arrays: ``(ids, vertices, faces)``."""
@@ -572,6 +609,7 @@ class IncrementalHull:
             for t in members_new:
                 tri_face[t] = f
         grown = []
+        joined = set()
         for i in range(k):
             if owner[i] >= 0:
                 continue
@@ -581,15 +619,18 @@ class IncrementalHull:
             assert members_f is not None
             members_f.append(new[i])
             tri_face[new[i]] = f
+            joined.add(f)
             height = float(self.planes[f, :3] @ point)
             if height > -self.planes[f, 3]:
                 self.planes[f, 3] = -height
                 grown.append(f)
             if height < self.lows[f]:
                 self.lows[f] = height
+        moved = set(grown)
         return HullChange(
             removed=np.array(removed, dtype=np.int64),
-            changed=np.array(ids + sorted(set(grown)), dtype=np.int64),
+            changed=np.array(ids + sorted(moved), dtype=np.int64),
+            extended=np.array(sorted(joined - moved), dtype=np.int64),
         )
 
     # -- checks ---------------------------------------------------------------

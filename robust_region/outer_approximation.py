@@ -103,6 +103,9 @@ class OuterApproximation:
         volume: :math:`V(P_\\text{outer})` [m^3].
         fresh: Vertex ids created or given a plane by the last clip.
         last_plane: Facet id of the last clip's plane (-1 if none).
+        last_changed: Facet ids whose polygon the last clip changed or
+            created (the new facet included).
+        last_dropped: Facet ids the last clip removed.
 
     Args:
         apex: A point that stays strictly inside [m], shape ``(3,)``.
@@ -135,6 +138,8 @@ class OuterApproximation:
         self.volume = 0.0
         self.fresh = np.zeros(0, dtype=np.int64)
         self.last_plane = -1
+        self.last_changed = np.zeros(0, dtype=np.int64)
+        self.last_dropped = np.zeros(0, dtype=np.int64)
 
     # -- construction ---------------------------------------------------------
 
@@ -459,6 +464,38 @@ class OuterApproximation:
         """Ids of the facets, ascending."""
         return np.flatnonzero(self.planes4[: self.facet_end, 3] > -np.inf)
 
+    def facet_triangles(
+        self, facets: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The fan triangles of some facets.
+
+        Args:
+            facets: Facet ids, shape ``(q,)``.
+
+        Returns:
+            ``(triangles, owner)``: the vertices [m] of each triangle,
+            counter-clockwise seen from outside, shape ``(t, 3, 3)``, and
+            the facet of each, shape ``(t,)``.
+        """
+        count = self.tri_count[facets]
+        stop = np.cumsum(count)
+        simplex = np.repeat(self.tri_start[facets] - stop + count, count)
+        simplex += np.arange(simplex.size)
+        owner = np.repeat(facets, count)
+        return self.points[self.fan[simplex], :3], owner
+
+    def edges(self) -> np.ndarray:
+        """Edges of the facet polygons (vertex ids), shape ``(e, 2)``."""
+        pairs = [
+            (cycle[i - 1], cycle[i])
+            for cycle in self.cycles
+            if cycle is not None
+            for i in range(len(cycle))
+        ]
+        if not pairs:
+            return np.zeros((0, 2), dtype=np.int64)
+        return np.unique(np.sort(np.array(pairs), axis=1), axis=0)
+
     def vertex_ids(self) -> np.ndarray:
         """Ids of the vertices (on at least three facets), ascending."""
         planes = self.vertex_planes[: self.vertex_end]
@@ -659,6 +696,8 @@ class OuterApproximation:
         self.volume += sum(height[f] * area[f] for f in changed) / 3
         self.fresh = np.array(ids + on_plane, dtype=np.int64)
         self.last_plane = new_facet
+        self.last_changed = np.array(changed, dtype=np.int64)
+        self.last_dropped = np.array(dropped, dtype=np.int64)
         return removed_part
 
     # -- checks ---------------------------------------------------------------

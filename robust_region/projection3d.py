@@ -73,11 +73,25 @@ all planes (qhull, then cddlib) with a warning, and
 :class:`~robust_region.exceptions.GeometryError` is raised if it is still
 inconsistent. An inexact oracle is tolerated: a plane is never placed
 below a known point of :math:`P`.
+
+**Clipping ball** (``ball=``, :mod:`robust_region.curved`): when the
+region of interest is the oracle's set cut by a ball,
+:math:`P = S \\cap B`, the approximations stay those of :math:`S` but the
+gap is that of their intersections with :math:`B`, computed exactly from
+deficits kept per inner face and outer facet (recomputed only for what a
+step changed, when a volume is asked for: every
+:data:`BALL_CHECK_PERIOD` steps in :meth:`RecursiveProjection3D.run`),
+and the facet queried next maximises
+:math:`\\min(V(\\nu(F)), V(B \\cap \\{n^T c \\ge o\\}))`, an upper bound of
+:math:`V(\\nu(F) \\cap B)` (lazy evaluation keeps working: a stale
+value is still an upper bound). The full checks compare the kept
+deficits with a recomputation from scratch.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable
 from typing import NamedTuple
@@ -86,6 +100,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .conversions import polyhedron_from_halfspaces, thickness
+from .curved import Ball, ball_deficits, cap_volumes_bound
 from .exceptions import EmptyRegionError, GeometryError, InvalidInputError
 from .inner_hull import (
     DegenerateUpdate,
@@ -98,6 +113,7 @@ from .polytope import Polyhedron, plane_heights
 from .uncertainty import cap_volumes
 
 __all__ = [
+    "BALL_CHECK_PERIOD",
     "ProjectionRecord",
     "RecursiveProjection3D",
     "SupportFunction",
@@ -111,9 +127,44 @@ logger = logging.getLogger(__name__)
 #: step changed), so that the full checks cost linear time overall.
 _FULL_CHECK_START = 32
 
+#: :math:`1 - \\cos` of the angle under which two query directions are
+#: the same [-]: an inner face on the plane of a queried direction has
+#: its support point on it already (see :meth:`RecursiveProjection3D.step`).
+_SAME_DIRECTION = 1e-12
+
+#: Steps between two evaluations of the exact gap when a ball clips the
+#: region (:meth:`RecursiveProjection3D.run`): an evaluation costs about
+#: as much as a step's geometry, whatever the number of steps it covers,
+#: and the refinement overruns its target by at most this many steps.
+BALL_CHECK_PERIOD = 8
+
 #: Support oracle: unit direction ``d`` (shape ``(3,)``) to a point of
 #: :math:`\arg\max_{c \in P} d^T c` [m]. Exceptions propagate.
 SupportFunction = Callable[[np.ndarray], np.ndarray]
+
+
+def _distinct_planes(
+    directions: np.ndarray, offsets: np.ndarray, cosine: float = 1.0 - 1e-9
+) -> np.ndarray:
+    """Rows of the tightest plane of each group of nearly parallel ones.
+
+    Args:
+        directions: Unit normals, shape ``(n, d)``.
+        offsets: Offsets [m], shape ``(n,)``.
+        cosine: Two directions are the same above this cosine [-].
+
+    Returns:
+        Sorted row indices.
+    """
+    order = np.argsort(offsets, kind="stable")
+    taken = np.zeros(directions.shape[0], dtype=bool)
+    keep = []
+    for i in order.tolist():
+        if taken[i]:
+            continue
+        keep.append(i)
+        taken |= directions @ directions[i] > cosine
+    return np.array(sorted(keep), dtype=np.int64)
 
 
 class ProjectionRecord(NamedTuple):
@@ -122,8 +173,9 @@ class ProjectionRecord(NamedTuple):
     Attributes:
         iterations: Number of steps done so far.
         support_calls: Number of oracle calls so far (including init).
-        inner_volume: :math:`V(P_\\text{inner})` [m^3].
-        outer_volume: :math:`V(P_\\text{outer})` [m^3].
+        inner_volume: :math:`V(P_\\text{inner})` [m^3] (with a clipping
+            ball, of the approximation before the cut).
+        outer_volume: :math:`V(P_\\text{outer})` [m^3] (idem).
     """
 
     iterations: int
@@ -174,9 +226,20 @@ class RecursiveProjection3D:
             known point).
         volume_rtol: Relative growth of the outer volume (dimensionless)
             tolerated before it is treated as a numerical failure.
+        ball: A ball :math:`B` (3D only) when the region of interest is
+            the oracle's set cut by it, :math:`P = S \\cap B` (a CoM ball,
+            with the oracle solving a relaxation whose set satisfies
+            :math:`S \\cap B = P`; see :mod:`robust_region.curved`). The
+            approximations stay those of :math:`S`, but the volumes, the
+            gap and the selection are those of their intersections with
+            :math:`B`: :meth:`clipped_volumes` (exact), and the facet
+            queried next maximises
+            :math:`\\min(V(\\nu(F)), V(B \\cap \\{n^T c \\ge o\\}))`, an
+            upper bound of :math:`V(\\nu(F) \\cap B)`.
 
     Raises:
-        InvalidInputError: If ``init_directions`` is malformed.
+        InvalidInputError: If ``init_directions`` is malformed, or a ball
+            is given in 2D.
         EmptyRegionError: If the region is flat (the support points have no
             interior even after querying the normals of their plane).
         GeometryError: If the initial planes do not bound the region.
@@ -193,6 +256,7 @@ class RecursiveProjection3D:
         flat_tol: float = 1e-6,
         support_tol: float = 1e-6,
         volume_rtol: float = 1e-7,
+        ball: Ball | None = None,
     ) -> None:
         start = time.perf_counter()
         if init_directions is None:
@@ -216,6 +280,11 @@ class RecursiveProjection3D:
                 )
         self._support = support
         self._d = int(directions.shape[1])
+        if ball is not None and self._d != 3:
+            raise InvalidInputError(
+                "ball", ball, "a clipping ball needs 3D directions"
+            )
+        self._ball = ball
         self.coplanar_tol = coplanar_tol
         self.normal_tol = normal_tol
         self.flat_tol = flat_tol
@@ -248,6 +317,17 @@ class RecursiveProjection3D:
         self._outer_cache: Polyhedron | None = None
         self._outer: OuterApproximation | PlanarOuter = self._rebuild_outer()
         self._nu = np.full(self._hull.capacity, -1.0)
+        # With a ball: V(nu(F) cap B) <= _cap[F], deficits of the inner
+        # faces and of the outer facets (volume of their cones outside B).
+        self._cap = np.full(self._hull.capacity, np.inf)
+        self._inner_deficit = np.zeros(self._hull.capacity)
+        self._outer_deficit = np.zeros(0)
+        # Faces and facets whose deficit is not up to date.
+        self._dirty_inner: set[int] = set()
+        self._dirty_outer: set[int] = set()
+        if ball is not None:
+            self._all_inner_deficits()
+            self._all_outer_deficits()
         self._recompute_all_caps()
         self.timings["init"] = time.perf_counter() - start
 
@@ -306,19 +386,71 @@ class RecursiveProjection3D:
         return self._outer.volume
 
     @property
+    def ball(self) -> Ball | None:
+        """The clipping ball (``None``: the oracle's set is the region)."""
+        return self._ball
+
+    def clipped_volumes(self) -> tuple[float, float]:
+        """The volumes of the approximations cut by the ball [m^3].
+
+        :math:`V(P_\\text{inner} \\cap B)` and
+        :math:`V(P_\\text{outer} \\cap B)`, exact
+        (:func:`~robust_region.curved.ball_deficits`, kept per face and
+        facet); the polytope volumes when there is no ball.
+        """
+        if self._ball is None:
+            return self._hull.volume, self._outer.volume
+        self._flush_deficits()
+        return (
+            self._hull.volume - float(self._inner_deficit.sum()),
+            self._outer.volume - float(self._outer_deficit.sum()),
+        )
+
+    @property
     def gap(self) -> float:
-        """:math:`V(P_\\text{outer}) - V(P_\\text{inner})` [m^3]."""
-        return self._outer.volume - self._hull.volume
+        """:math:`V(P_\\text{outer}) - V(P_\\text{inner})` [m^3].
+
+        Of the intersections with the ball when there is one.
+        """
+        inner, outer = self.clipped_volumes()
+        return outer - inner
 
     @property
     def relative_gap(self) -> float:
-        """Gap relative to the inner volume (dimensionless)."""
-        return self.gap / self._hull.volume
+        """Gap relative to the inner volume (dimensionless).
+
+        Of the intersections with the ball when there is one; infinite
+        while the inner approximation misses the ball.
+        """
+        inner, outer = self.clipped_volumes()
+        if not inner > 0.0:
+            return math.inf
+        return (outer - inner) / inner
 
     @property
     def converged(self) -> bool:
         """True when no inner facet has a positive uncertainty volume."""
         return not self._best_value > 0.0
+
+    def inner_triangles(self) -> np.ndarray:
+        """Triangles of the inner approximation's surface [m], ``(t, 3, 3)``.
+
+        Counter-clockwise seen from outside (3D only); each lies on a
+        supporting plane of :math:`\\operatorname{conv}\\{c^*_k\\}` (the
+        merged facets of :attr:`inner` lie within ``coplanar_tol`` of
+        them).
+        """
+        hull = self._hull
+        if not isinstance(hull, IncrementalHull):
+            raise InvalidInputError("dimension", self._d, "triangles need 3D")
+        return hull.face_triangles(hull.face_ids())[0]
+
+    def outer_edges(self) -> np.ndarray:
+        """Edges of the outer approximation [m], shape ``(e, 2, 3)``."""
+        outer = self._outer
+        if not isinstance(outer, OuterApproximation):
+            raise InvalidInputError("dimension", self._d, "edges need 3D")
+        return outer.points[outer.edges(), :3]
 
     def uncertainty_volumes(self) -> UncertaintyVolumes:
         """Cached :math:`V(\\nu(F))` of each inner facet (read-only copy)."""
@@ -362,8 +494,10 @@ class RecursiveProjection3D:
         Args:
             direction: Query direction (normalised here). ``None`` selects
                 the normal of the inner facet with the largest uncertainty
-                volume; if every uncertainty volume is zero (the
-                approximations coincide), nothing is done.
+                volume (a facet whose normal was queried already has its
+                support point on it: its volume is set to zero instead); if
+                every uncertainty volume is zero (the approximations
+                coincide), nothing is done.
 
         Raises:
             InvalidInputError: If the direction is zero or not finite, or
@@ -372,10 +506,18 @@ class RecursiveProjection3D:
                 after a rebuild from scratch.
         """
         if direction is None:
-            if self.converged:
-                logger.debug("step(): all uncertainty volumes are zero")
-                return
-            unit = self._hull.planes[self._best_face, : self._d].copy()
+            while True:
+                if self.converged:
+                    logger.debug("step(): all uncertainty volumes are zero")
+                    return
+                unit = self._hull.planes[self._best_face, : self._d].copy()
+                if not self._queried(unit):
+                    break
+                # The face is on a plane already queried: its support point
+                # is on the face (within coplanar_tol), and querying again
+                # would only add a duplicate plane. Nothing is left there.
+                self._nu[self._best_face] = 0.0
+                self._refresh(np.zeros(0, dtype=np.int64))
         else:
             unit = self._unit(direction, "direction")
         point, offset, relaxed = self._query(unit)
@@ -415,6 +557,8 @@ class RecursiveProjection3D:
             self._outer_cache = None
         if full and isinstance(self._hull, IncrementalHull):
             self._hull.check(self.support_tol)
+        if self._ball is not None:
+            self._update_deficits(change, rebuilt, removed is not None, full)
         self.timings["hull"] += time.perf_counter() - start
 
         start = time.perf_counter()
@@ -498,10 +642,16 @@ class RecursiveProjection3D:
             None if time_limit is None else time.perf_counter() + time_limit
         )
         steps = 0
+        # With a ball, the exact gap is evaluated every few steps (see
+        # BALL_CHECK_PERIOD); the progress callback gets the last value.
+        period = 1 if self._ball is None else BALL_CHECK_PERIOD
+        relative, gap = self.relative_gap, self.gap
         while True:
-            if self.relative_gap <= tol:
+            if steps % period == 0:
+                relative, gap = self.relative_gap, self.gap
+            if steps % period == 0 and relative <= tol:
                 reason = "tol"
-            elif self.gap <= abs_tol:
+            elif steps % period == 0 and gap <= abs_tol:
                 reason = "abs_tol"
             elif self.converged:
                 reason = "exact"
@@ -513,7 +663,9 @@ class RecursiveProjection3D:
                 self.step()
                 steps += 1
                 if on_step is not None:
-                    on_step(self.relative_gap)
+                    if period == 1:
+                        relative = self.relative_gap
+                    on_step(relative)
                 continue
             break
         logger.debug(
@@ -605,6 +757,10 @@ class RecursiveProjection3D:
         self._count += 1
         return point, offset, relaxed
 
+    def _queried(self, unit: np.ndarray) -> bool:
+        """Whether a direction was already queried (to rounding)."""
+        return bool(np.max(self._dirs @ unit) > 1.0 - _SAME_DIRECTION)
+
     def _ensure_full_dimension(self) -> None:
         """Query the normals of a flat point set until it has interior.
 
@@ -683,6 +839,7 @@ class RecursiveProjection3D:
             stale = np.zeros(size, dtype=bool)
             stale[: self._stale.shape[0]] = self._stale
             self._nu, self._stale = nu, stale
+        self._fit_ball_cache()
 
     def _refresh(self, faces: np.ndarray) -> None:
         """Compute :math:`V(\\nu)` of ``faces`` and of stale faces that matter.
@@ -699,12 +856,14 @@ class RecursiveProjection3D:
                 computed whatever their size.
         """
         nu, stale = self._nu, self._stale
+        weight = nu if self._ball is None else np.minimum(nu, self._cap)
         if stale.any():
             # The faces in ``faces`` are not stale: the two sets are
-            # disjoint.
-            best = float(np.max(nu, where=~stale, initial=-1.0))
+            # disjoint. With a ball, a stale weight min(nu, cap) is an
+            # upper bound too.
+            best = float(np.max(weight, where=~stale, initial=-1.0))
             faces = np.concatenate(
-                [faces, np.flatnonzero(stale & (nu >= best))]
+                [faces, np.flatnonzero(stale & (weight >= best))]
             )
         if faces.size:
             nu[faces] = cap_volumes(
@@ -714,24 +873,171 @@ class RecursiveProjection3D:
                 self.coplanar_tol,
             )
             stale[faces] = False
+            if self._ball is not None:
+                weight = np.minimum(nu, self._cap)
         # The facet Algorithm 1 queries next: its value is up to date.
-        self._best_face = int(np.argmax(nu))
-        self._best_value = float(nu[self._best_face])
+        self._best_face = int(np.argmax(weight))
+        self._best_value = float(weight[self._best_face])
+
+    # -- the clipping ball ----------------------------------------------------
+
+    def _fit_ball_cache(self) -> None:
+        """Grow the per-face and per-facet ball arrays to the capacities."""
+        size = self._hull.capacity
+        if self._cap.shape[0] < size:
+            cap = np.full(size, np.inf)
+            cap[: self._cap.shape[0]] = self._cap
+            deficit = np.zeros(size)
+            deficit[: self._inner_deficit.shape[0]] = self._inner_deficit
+            self._cap, self._inner_deficit = cap, deficit
+        if isinstance(self._outer, OuterApproximation):
+            size = self._outer.facet_capacity
+            if self._outer_deficit.shape[0] < size:
+                deficit = np.zeros(size)
+                deficit[: self._outer_deficit.shape[0]] = self._outer_deficit
+                self._outer_deficit = deficit
+
+    def _flush_deficits(self) -> None:
+        """Compute the deficits of the dirty faces and facets (one call).
+
+        The deficit of a face is the volume of the cones from the ball's
+        centre over its triangles that lies outside the ball
+        (:func:`~robust_region.curved.ball_deficits`); they are computed
+        only when a volume is asked for, for everything that changed
+        since.
+        """
+        if not (self._dirty_inner or self._dirty_outer):
+            return
+        assert self._ball is not None
+        hull, outer = self._hull, self._outer
+        assert isinstance(hull, IncrementalHull)
+        assert isinstance(outer, OuterApproximation)
+        faces = np.array(sorted(self._dirty_inner), dtype=np.int64)
+        facets = np.array(sorted(self._dirty_outer), dtype=np.int64)
+        self._dirty_inner.clear()
+        self._dirty_outer.clear()
+        inner_tri, inner_owner = hull.face_triangles(faces)
+        outer_tri, outer_owner = outer.facet_triangles(facets)
+        planes = np.vstack(
+            [hull.planes[inner_owner], outer.planes4[outer_owner]]
+        )
+        deficit = ball_deficits(
+            np.concatenate([inner_tri, outer_tri]),
+            planes[:, :3],
+            -planes[:, 3],
+            self._ball,
+        )
+        split = inner_owner.shape[0]
+        self._inner_deficit[faces] = 0.0
+        np.add.at(self._inner_deficit, inner_owner, deficit[:split])
+        self._outer_deficit[facets] = 0.0
+        np.add.at(self._outer_deficit, outer_owner, deficit[split:])
+
+    def _all_inner_deficits(self) -> None:
+        """Mark every inner face dirty; every cap bound from scratch."""
+        assert self._ball is not None
+        faces = self._hull.face_ids()
+        self._cap = np.full(self._hull.capacity, np.inf)
+        self._cap[faces] = cap_volumes_bound(
+            self._hull.planes[faces], self._ball
+        )
+        self._inner_deficit = np.zeros(self._hull.capacity)
+        self._dirty_inner = set(faces.tolist())
+
+    def _all_outer_deficits(self) -> None:
+        """Mark every outer facet dirty."""
+        assert isinstance(self._outer, OuterApproximation)
+        self._outer_deficit = np.zeros(self._outer.facet_capacity)
+        self._dirty_outer = set(self._outer.facet_ids().tolist())
+
+    def _update_deficits(
+        self,
+        change: HullChange | None,
+        rebuilt: bool,
+        clipped: bool,
+        full: bool,
+    ) -> None:
+        """Track what a step changed for the ball deficits.
+
+        The cap bounds of new faces are computed at once (the selection
+        needs them); deficits are marked dirty (:meth:`_flush_deficits`).
+        With ``full``, the kept deficits are compared with a recomputation
+        from scratch (the consistency checks of :meth:`step`).
+
+        Raises:
+            GeometryError: If a kept deficit differs from its
+                recomputation.
+        """
+        assert self._ball is not None
+        self._fit_ball_cache()
+        if change is None:
+            self._all_inner_deficits()
+        else:
+            self._inner_deficit[change.removed] = 0.0
+            self._cap[change.removed] = np.inf
+            self._dirty_inner.difference_update(change.removed.tolist())
+            moved = change.changed
+            self._cap[moved] = cap_volumes_bound(
+                self._hull.planes[moved], self._ball
+            )
+            self._dirty_inner.update(moved.tolist())
+            self._dirty_inner.update(change.extended.tolist())
+        outer = self._outer
+        assert isinstance(outer, OuterApproximation)
+        if rebuilt:
+            self._all_outer_deficits()
+        elif clipped:
+            self._outer_deficit[outer.last_dropped] = 0.0
+            self._dirty_outer.difference_update(outer.last_dropped.tolist())
+            self._dirty_outer.update(outer.last_changed.tolist())
+        if full:
+            self._flush_deficits()
+            kept = (self._inner_deficit.copy(), self._outer_deficit.copy())
+            self._all_inner_deficits()
+            self._all_outer_deficits()
+            self._flush_deficits()
+            scale = self._outer.volume
+            for name, a, b in zip(
+                ("inner", "outer"),
+                kept,
+                (self._inner_deficit, self._outer_deficit),
+                strict=True,
+            ):
+                drift = float(np.max(np.abs(a - b), initial=0.0))
+                if not drift <= 1e-9 * scale:
+                    raise GeometryError(
+                        f"the {name} volume outside the ball drifted by "
+                        f"{drift:.3g} m^3 from its recomputation"
+                    )
 
     def _rebuild_outer(self) -> OuterApproximation | PlanarOuter:
         """Outer approximation from all planes (qhull, cddlib fallback).
+
+        Nearly parallel planes (directions within about 4.5e-5 rad, which
+        repeated queries of nearly coplanar faces give) make the facet
+        polygons of the rebuilt polytope ambiguous; if its consistency
+        check fails, it is rebuilt once from the tightest plane of each
+        such group (every plane holds on the region, so any subset bounds
+        it), before :class:`GeometryError` is raised.
 
         Raises:
             GeometryError: If the planes are unbounded or the result is
                 inconsistent with the support points.
         """
         kind = PlanarOuter if self._d == 2 else OuterApproximation
+        directions, offsets = self._dirs.copy(), self._offs.copy()
         try:
-            outer = kind.from_halfspaces(
-                self._dirs.copy(),
-                self._offs.copy(),
-                self._pts.mean(axis=0),
-            )
+            try:
+                outer = kind.from_halfspaces(
+                    directions, offsets, self._pts.mean(axis=0)
+                )
+            except GeometryError:
+                keep = _distinct_planes(directions, offsets)
+                if keep.size == directions.shape[0]:
+                    raise
+                outer = kind.from_halfspaces(
+                    directions[keep], offsets[keep], self._pts.mean(axis=0)
+                )
         except GeometryError as exn:
             raise GeometryError(
                 "the query directions do not bound the region (or vertex "

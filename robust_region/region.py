@@ -28,7 +28,7 @@ import logging
 import math
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from numbers import Real
 from typing import Any, Protocol
@@ -38,6 +38,15 @@ import numpy.typing as npt
 from tqdm import tqdm
 
 from .accelerations import AccelerationSet, explicit
+from .curved import (
+    MAX_BALL_POINTS,
+    RELAXED_RADIUS_SCALE,
+    Ball,
+    ClippedPolytopes,
+    ball_points_for,
+    clip_to_ball,
+    sphere_fraction,
+)
 from .equilibrium import contact_rank
 from .exceptions import (
     EmptyRegionError,
@@ -47,9 +56,9 @@ from .exceptions import (
 )
 from .projection2d import RecursiveProjection2D
 from .projection3d import RecursiveProjection3D
-from .socp import build_support_problem
+from .socp import SupportProblem, build_support_problem
 from .solver import SupportOracle, fast_solver_options
-from .stance import Stance
+from .stance import ComBall, Stance
 
 LOGGER = logging.getLogger(__name__)
 
@@ -59,22 +68,35 @@ LOGGER = logging.getLogger(__name__)
 #: ``tol = 1e-3`` took 42-79 iterations (median), 102 at worst.
 DEFAULT_MAX_ITER_2D = 500
 
-#: Default iteration budget of the recursive and bounds methods. Regions
-#: bounded by the CoM ball are curved and converge like :math:`1/n`
-#: (eq. 32): on 231 random stances (CoM-ball bounded ones and bilateral
-#: grasps, :math:`|G|` = 4 or 8) the default ``tol = 1e-2`` took a median of
-#: 120-535 iterations and 966 at worst (the ball itself needs about
-#: 1000), 0.3-1.8 s (median) and up to 8 s on a shared 2-core AMD EPYC;
-#: the former budget of 500 missed 18-57 % of them, depending on the
-#: class. The budget is twice the worst case, with no default time
-#: limit, so that results do not depend on the machine's speed (pass
-#: ``time_limit`` to bound the time).
+#: Default iteration budget of the recursive and bounds methods. Before
+#: the CoM ball was cut exactly (:mod:`robust_region.curved`), regions
+#: bounded by it converged like :math:`1/n` (eq. 32): on 231 random
+#: stances (CoM-ball bounded ones and bilateral grasps, :math:`|G|` = 4 or
+#: 8) the default ``tol = 1e-2`` took a median of 120-535 iterations and
+#: 966 at worst (the ball itself needs about 1000), and a budget of 500
+#: missed 18-57 % of them. With the ball cut exactly they take a median
+#: of 28 (``examples.random_stance``, 136 at worst on 30) and 2 (random
+#: bilateral grasps, 128 at worst on 20) iterations. The budget is kept at
+#: 2000 for the regions the relaxation does not cover (no CoM ball: a
+#: force limit alone bounds them), with no default time limit, so that
+#: results do not depend on the machine's speed (pass ``time_limit`` to
+#: bound the time).
 DEFAULT_MAX_ITER_3D = 2000
 
 #: Default iteration budget of the prism method, whose iterations include
 #: the directions added to the CoM-ball polytopes (no SOCP): on 231 random
 #: stances ``tol = 1e-2`` took a median of 214-584 and 1154 at worst.
 DEFAULT_MAX_ITER_PRISMS = 3000
+
+#: Share of ``tol`` left to the ball polytopes when a CoM ball bounds the
+#: region [-]: Algorithm 1 stops at ``(1 - BALL_SHARE) tol`` on the
+#: curved sets, and the inscribed and circumscribing polytopes of the
+#: ball (no SOCP, two qhull calls) take the rest.
+BALL_SHARE = 0.5
+
+#: Share of the remaining gap aimed at by the ball polytopes [-] (their
+#: discretization constant varies by a few per cent).
+BALL_MARGIN = 0.8
 
 #: Why a refinement stopped (:attr:`Region.stop_reason`).
 STOP_REASONS = frozenset({"tol", "abs_tol", "exact", "max_iter", "time_limit"})
@@ -522,7 +544,8 @@ def robust_polygon(
 
 
 def _recursive_region(
-    problem: Any,
+    stance: Stance,
+    build: Callable[[Stance], SupportProblem],
     *,
     function: str,
     method: str,
@@ -535,17 +558,46 @@ def _recursive_region(
     start: float,
     radius: float | None = None,
 ) -> Region:
-    """Algorithm 1 on a support problem (recursive and bounds methods)."""
+    """Algorithm 1 on a support problem (recursive and bounds methods).
+
+    Without a CoM ball, Algorithm 1 runs on the support problem
+    ``build(stance)``. With one, it runs on the relaxation
+    :math:`Q_\\lambda` (``build`` of the stance with the ball's radius
+    times :data:`~robust_region.curved.RELAXED_RADIUS_SCALE`) with the
+    gap measured on the intersections with the ball, and the returned
+    pair is cut by the ball polytopes (:func:`_ball_region`).
+    """
+    ball = stance.com_ball
+    if ball is not None:
+        relaxed = stance.replace(
+            com_ball=ComBall(ball.center, RELAXED_RADIUS_SCALE * ball.radius)
+        )
+        problem = build(relaxed)
+        clip: Ball | None = Ball.checked(ball.center, ball.radius)
+    else:
+        problem = build(stance)
+        clip = None
     oracle = SupportOracle(problem, **fast_solver_options(solver_options))
     try:
-        engine = RecursiveProjection3D(oracle)
+        engine = RecursiveProjection3D(oracle, ball=clip)
     except InfeasibleError as exn:
         raise NoEquilibriumError(problem.accelerations) from exn
+    calls = 0
+    if clip is not None:
+        calls = _check_ball_reached(
+            stance, build, engine, clip, solver_options
+        )
+        engine_tol, engine_abs = (
+            (1.0 - BALL_SHARE) * tol,
+            (1.0 - BALL_SHARE) * abs_tol,
+        )
+    else:
+        engine_tol, engine_abs = tol, abs_tol
     bar = _progress(progress, max_iter, tol, function)
     try:
         reason = engine.run(
-            tol=tol,
-            abs_tol=abs_tol,
+            tol=engine_tol,
+            abs_tol=engine_abs,
             max_iter=max_iter,
             time_limit=_remaining(time_limit, start),
             on_step=bar,
@@ -553,17 +605,25 @@ def _recursive_region(
     finally:
         if bar is not None:
             bar.close()
+    inner, outer = engine.inner, engine.outer
+    ball_time = 0.0
+    if clip is not None:
+        clock = time.perf_counter()
+        inner, outer, reason = _ball_region(engine, clip, tol, abs_tol, reason)
+        ball_time = time.perf_counter() - clock
     elapsed = time.perf_counter() - start
     timings = {key: float(value) for key, value in engine.timings.items()}
     timings["socp"] = oracle.time
     timings["geometry"] = elapsed - oracle.time
+    if clip is not None:
+        timings["ball"] = ball_time
     region = Region(
         dimension=3,
         method=method,
-        inner=engine.inner,
-        outer=engine.outer,
+        inner=inner,
+        outer=outer,
         iterations=engine.iterations,
-        solver_calls=oracle.calls,
+        solver_calls=oracle.calls + calls,
         time_s=elapsed,
         timings=timings,
         accelerations=problem.accelerations,
@@ -574,6 +634,103 @@ def _recursive_region(
         stop_reason=reason,
     )
     return _report(function, region, max_iter, time_limit)
+
+
+def _check_ball_reached(
+    stance: Stance,
+    build: Callable[[Stance], SupportProblem],
+    engine: RecursiveProjection3D,
+    ball: Ball,
+    solver_options: Mapping[str, Any],
+) -> int:
+    """Make sure the region cut by the CoM ball is not empty.
+
+    The relaxation :math:`Q_\\lambda` can have points while
+    :math:`Q \\cap B` has none. When no initial support point lies in the
+    ball, one support SOCP of the stance itself (with its ball) decides.
+
+    Returns:
+        The number of SOCPs solved (0 or 1).
+
+    Raises:
+        NoEquilibriumError: No CoM of the ball is in equilibrium.
+    """
+    reach = np.linalg.norm(engine.points - ball.center, axis=1)
+    if np.any(reach <= ball.radius * (1.0 + 1e-9)):
+        return 0
+    problem = build(stance)
+    check = SupportOracle(problem, **fast_solver_options(solver_options))
+    try:
+        check(np.array([0.0, 0.0, 1.0]))
+    except InfeasibleError as exn:
+        raise NoEquilibriumError(problem.accelerations) from exn
+    return 1
+
+
+def _ball_region(
+    engine: RecursiveProjection3D,
+    ball: Ball,
+    tol: float,
+    abs_tol: float,
+    reason: str,
+) -> tuple[Any, Any, str]:
+    """The certified pair of a ball-clipped refinement, and why it stopped.
+
+    Algorithm 1 stopped at ``(1 - BALL_SHARE) tol`` on the curved sets;
+    the ball polytopes (:func:`~robust_region.curved.clip_to_ball`) get
+    the rest of the gap: their number of directions follows from it
+    (:func:`~robust_region.curved.ball_points_for`), and is corrected once
+    from the measured discretization when the first pair misses ``tol``.
+
+    Returns:
+        ``(inner, outer, reason)``: ``"tol"`` or ``"abs_tol"`` when the
+        pair meets the request (even if the refinement stopped at its
+        budget first: the pair's gap decides); ``"max_iter"`` when the
+        refinement met it but the pair does not (more than
+        :data:`~robust_region.curved.MAX_BALL_POINTS` directions needed);
+        otherwise the refinement's own reason.
+    """
+    inner_c, outer_c = engine.clipped_volumes()
+    allowed = max(tol * inner_c, abs_tol)
+    gap = outer_c - inner_c
+    if reason in CONVERGED_REASONS and allowed > gap:
+        budget = allowed - gap
+    else:
+        # Stopped short of the request (or an exact request): the ball
+        # polytopes add about as much as the gap left.
+        budget = max(gap, BALL_SHARE * allowed)
+    fraction = sphere_fraction(engine.outer, ball)
+    count = ball_points_for(BALL_MARGIN * budget, fraction, ball)
+    inner, outer = engine.inner, engine.outer
+    triangles, outer_edges = engine.inner_triangles(), engine.outer_edges()
+
+    def clip(count: int) -> ClippedPolytopes:
+        return clip_to_ball(inner, triangles, outer, outer_edges, ball, count)
+
+    pair = clip(count)
+    for _ in range(2):
+        final = pair.outer.volume - pair.inner.volume
+        if (
+            final <= tol * pair.inner.volume
+            or final <= abs_tol
+            or reason not in CONVERGED_REASONS
+            or pair.directions in (0, MAX_BALL_POINTS)
+        ):
+            break
+        # What the ball polytopes added, per direction: C / M.
+        added = (pair.outer.volume - outer_c) + (inner_c - pair.inner.volume)
+        wanted = math.ceil(count * added / (BALL_MARGIN * budget))
+        count = min(max(wanted, 2 * count), MAX_BALL_POINTS)
+        pair = clip(count)
+    final = pair.outer.volume - pair.inner.volume
+    met = final <= tol * pair.inner.volume or final <= abs_tol
+    if met:
+        # Also after a budget stop: the pair returned meets the request
+        # (``converged`` must mean exactly that).
+        reason = "tol" if final <= tol * pair.inner.volume else "abs_tol"
+    elif reason in CONVERGED_REASONS:
+        reason = "max_iter"
+    return pair.inner, pair.outer, reason
 
 
 def robust_polyhedron(
@@ -598,6 +755,34 @@ def robust_polyhedron(
     Both methods stop when the relative volume gap of the returned pair,
     :math:`(V_{out} - V_{in})/V_{in}`, is at most ``tol``: for the prisms
     it is the gap of the final intersection, not of each base polygon.
+
+    **With a CoM ball** :math:`B` (the recursive method; see
+    :mod:`robust_region.curved`), :math:`P = Q \cap B` is curved where
+    the ball binds. Algorithm 1 then runs on the relaxation
+    :math:`Q_\lambda = Q \cap \lambda B` (:math:`\lambda` =
+    :data:`~robust_region.curved.RELAXED_RADIUS_SCALE`), stopping when the
+    gap of its approximations *intersected with the ball* (exact volumes)
+    is at most :math:`(1 - s)` ``tol`` (:math:`s` =
+    :data:`BALL_SHARE`); the returned pair is then cut by polytopes
+    inscribed in and circumscribing the ball on :math:`M` directions,
+    :math:`M` chosen for the rest of ``tol``:
+
+    * ``outer`` is an intersection of support planes of
+      :math:`Q_\lambda` and of tangent planes of the ball. Each of them
+      holds on :math:`P`, so ``outer`` is a true outer bound of the curved
+      set; where the ball binds its facets are tangent planes, and it
+      exceeds :math:`P` there by the thin caps between them and the
+      sphere. ``outer`` cut by the ball itself is a tighter (curved) outer
+      bound;
+    * ``inner`` is a polytope inside :math:`P`: its vertices where the
+      ball binds lie on the sphere or on its chords, the others on the
+      boundary of :math:`Q`; each is a convex combination of support
+      points of :math:`Q_\lambda`, hence in equilibrium with the same
+      combination of their force certificates, and in the ball;
+    * the relative gap of this returned pair (not of the curved sets) is
+      at most ``tol`` when ``converged``, so both bound :math:`V(P)` within
+      ``tol``. ``timings["ball"]`` is the time of the cut [s], which comes
+      after ``time_limit`` is checked.
 
     Args:
         stance: Contacts, mass and safeguards.
@@ -645,9 +830,9 @@ def robust_polyhedron(
     start = time.perf_counter()
     _check_stance_rank(stance)
     if method == "recursive":
-        problem = build_support_problem(stance, G.accelerations)
         return _recursive_region(
-            problem,
+            stance,
+            lambda s: build_support_problem(s, G.accelerations),
             function="robust_polyhedron",
             method="recursive",
             tol=tol,
@@ -746,9 +931,9 @@ def bounds_polyhedron(
     _check_tolerances(tol, abs_tol, max_iter, time_limit)
     start = time.perf_counter()
     _check_stance_rank(stance)
-    problem = build_support_problem(stance, bounds_radius=r)
     return _recursive_region(
-        problem,
+        stance,
+        lambda s: build_support_problem(s, bounds_radius=r),
         function="bounds_polyhedron",
         method="bounds",
         tol=tol,
