@@ -9,13 +9,22 @@
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from .conversions import chebyshev_center, polyhedron_from_halfspaces
-from .exceptions import EmptyRegionError, InvalidInputError
+from .exceptions import EmptyRegionError, GeometryError, InvalidInputError
 from .polytope import DEFAULT_TOL, HALFSPACE_TOL, Polyhedron
 
-__all__ = ["intersection", "symmetric_difference", "volume"]
+__all__ = [
+    "intersection",
+    "merge_coincident",
+    "symmetric_difference",
+    "volume",
+]
+
+logger = logging.getLogger(__name__)
 
 
 def volume(P: Polyhedron) -> float:
@@ -91,7 +100,56 @@ def symmetric_difference(
         return 1.0
     if radius <= interior_tol:
         return 1.0
-    common = polyhedron_from_halfspaces(
-        A, b, interior_point=center, tol=tol
-    ).volume
+    try:
+        common = polyhedron_from_halfspaces(
+            A, b, interior_point=center, tol=tol
+        ).volume
+    except GeometryError as exn:
+        # Two approximations of the same curved boundary stack nearly
+        # coincident planes, on which both H->V routes can drop vertices:
+        # keep the tighter of each such pair and retry once, looser.
+        logger.info("intersection failed (%s); merging coincident planes", exn)
+        A_kept, b_kept = merge_coincident(A, b, COINCIDENT_TOL)
+        common = polyhedron_from_halfspaces(
+            A_kept, b_kept, interior_point=center, tol=10.0 * tol
+        ).volume
     return float(np.clip((total - 2.0 * common) / total, 0.0, 1.0))
+
+
+#: Planes closer than this in unit normal [-] and offset [m] count as one
+#: in :func:`merge_coincident`.
+COINCIDENT_TOL = 1e-6
+
+
+def merge_coincident(
+    A: np.ndarray, b: np.ndarray, tol: float = COINCIDENT_TOL
+) -> tuple[np.ndarray, np.ndarray]:
+    """Keep one of each group of nearly coincident half-spaces.
+
+    Rows are normalised; two rows whose unit normals and offsets both
+    differ by at most ``tol`` are one plane, and the tighter (smaller
+    offset) is kept, so the set can only shrink by about ``tol`` [m].
+
+    Args:
+        A: Normals, shape (m, d).
+        b: Offsets, shape (m,) [m].
+        tol: Closeness of two planes [-] and [m].
+
+    Returns:
+        ``(A, b)`` without the merged rows, normalised.
+    """
+    norms = np.linalg.norm(A, axis=1)
+    normals, offsets = A / norms[:, None], b / norms
+    order = np.argsort(offsets)
+    keep: list[int] = []
+    for i in order:  # tightest first
+        if keep:
+            kept = np.asarray(keep)
+            close = (np.abs(normals[kept] - normals[i]).max(axis=1) <= tol) & (
+                np.abs(offsets[kept] - offsets[i]) <= tol
+            )
+            if close.any():
+                continue
+        keep.append(int(i))
+    index = np.sort(np.asarray(keep))
+    return normals[index], offsets[index]

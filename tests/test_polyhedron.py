@@ -362,3 +362,22 @@ def test_both_backends_wrong_raises(monkeypatch):
     )
     with pytest.raises(GeometryError, match="vertices are missing"):
         polyhedron_from_halfspaces(P.A, P.b)
+
+
+def test_merge_coincident_keeps_the_tighter_of_nearly_equal_planes():
+    from robust_region.set_operations import merge_coincident
+
+    rng = np.random.default_rng(3)
+    normals = rng.normal(size=(20, 3))
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    offsets = rng.uniform(0.5, 1.0, 20)
+    A = np.vstack([normals, normals, 2.0 * normals[:5]])
+    b = np.concatenate([offsets, offsets - 1e-8, 2.0 * offsets[:5]])
+    A_kept, b_kept = merge_coincident(A, b)
+    assert A_kept.shape == (20, 3)
+    # Each plane survives once (scaled rows are the same plane), as its
+    # tighter copy (offset - 1e-8).
+    for n, d in zip(normals, offsets):
+        close = np.abs(A_kept - n).max(axis=1) <= 1e-6
+        assert close.sum() == 1
+        assert b_kept[close][0] == pytest.approx(d - 1e-8, abs=1e-9)
