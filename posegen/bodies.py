@@ -31,6 +31,36 @@ A :class:`BodySet` hides the difference from :mod:`posegen.problem`: the
 symbolic rows of a self pair or of a body-obstacle pair, whether the pair
 needs a separating plane, the numeric distances (for the active sets) and
 the closest points (to initialise the planes).
+
+*Touch rows* (polytopes only, :func:`touch_rows`) keep a link
+in contact out of the obstacle supporting its contact while letting it
+touch it, to within an allowance :math:`a`. They use the vertices
+:math:`v_i(q)` of a *touch polytope* (:meth:`PolytopeSet.touch_vertices`:
+the body's polytope cut by the support half-space of its collision
+geometry in the contact's normal direction, so that it is tight there).
+Against a half-space, or the plane :math:`n^T x = h` of a box's face
+(the box lies below it),
+
+.. math::
+
+    n^T v_i(q) - h \ge -a,
+
+exact and linear in the vertices. Against a bar, whose complement is not
+convex (vertices outside it do not keep an edge out of it), a separating
+plane, shared by the bodies of a contact (:func:`touch_bar_rows`), with
+the bar's generators
+:math:`g_j` (its axis ends) and radius :math:`r`:
+
+.. math::
+
+    w^T v_i(q) - \beta \ge -a, \qquad
+    \beta - w^T g_j - r \ge 0, \qquad 1 - \|w\|^2 \ge 0,
+
+so the bar is at least :math:`r / \|w\| - r \ge 0` behind the plane and
+the polytope at most :math:`a / \|w\|` in front of it: it enters the bar
+by at most :math:`(a - r)/\|w\| + r \le a` for :math:`a \le r`. Capsules
+exceed the hulls by 20-60 mm past flat faces, so a capsule cannot touch a
+support where its hull does: capsule sets have no touch rows.
 """
 
 from __future__ import annotations
@@ -44,8 +74,10 @@ import casadi as ca
 import coal
 import numpy as np
 import pinocchio as pin
+from scipy.spatial import ConvexHull
 
 from robots import RobotModel, capsule_pairs, fit_capsules
+from robots.polytopes import polytope_vertices
 
 from .collision import (
     capsule_distance_sx,
@@ -60,9 +92,16 @@ from .distances import (
     coal_transform,
     environment_distances,
 )
-from .environment import Bar, Box, HalfSpace, Obstacle
+from .environment import (
+    Bar,
+    Box,
+    HalfSpace,
+    Obstacle,
+    box_face_vertices,
+)
 from .exceptions import InvalidInputError
 from .kinematics import SymbolicKinematics
+from .meshes import _geometry_vertices
 
 CollisionGeometry = Literal["capsules", "polytopes"]
 
@@ -125,6 +164,10 @@ class BodySet:
 
     kind: str
 
+    #: Whether the bodies have touch polytopes (:meth:`touch_vertices`,
+    #: for :func:`touch_rows`).
+    has_touch_rows: bool = False
+
     def __init__(self, robot: RobotModel, bodies: Sequence[Any]) -> None:
         self.robot = robot
         self.bodies = tuple(bodies)
@@ -186,6 +229,21 @@ class BodySet:
                 as constants).
         """
         raise NotImplementedError
+
+    def touch_vertices(self, k: int, direction: np.ndarray) -> np.ndarray:
+        """Vertices (n, 3) of body ``k``'s touch polytope, joint frame [m].
+
+        Args:
+            k: Body index.
+            direction: Unit contact normal (3,) in the body's joint frame
+                [-], from the support into the robot.
+
+        Raises:
+            InvalidInputError: For a body set without touch rows.
+        """
+        raise InvalidInputError(
+            "collision_geometry", self.kind, "has no touch rows"
+        )
 
     def world(self, q: np.ndarray) -> Any:
         """Numeric world placement of every body at ``q``."""
@@ -298,6 +356,7 @@ class PolytopeSet(BodySet):
     """One outer polytope per collision object (:mod:`robots.polytopes`)."""
 
     kind = "polytopes"
+    has_touch_rows = True
 
     def __init__(self, robot: RobotModel, bodies: Sequence[Any]) -> None:
         super().__init__(robot, bodies)
@@ -322,14 +381,39 @@ class PolytopeSet(BodySet):
     ) -> ca.SX:
         r"""Heights :math:`w^T v_i(q) - \beta` of body ``k``'s vertices (n, 1).
 
-        Computed as :math:`V (R^T w) + w^T p - \beta` with the body's
-        local vertices :math:`V` (n, 3) numeric and its joint placement
-        :math:`(R, p)`: a few SX nodes per vertex instead of a world
-        vertex each (smaller derivatives, faster solver creation).
+        See :func:`_joint_heights_sx`.
         """
-        R, p = kin.joint_placement(self.parent_joint(k))
-        local = ca.DM(np.asarray(self.bodies[k].vertices, dtype=float))
-        return local @ (R.T @ w) + (ca.dot(w, p) - offset)
+        return _joint_heights_sx(
+            kin, self.parent_joint(k), self.bodies[k].vertices, w, offset
+        )
+
+    def touch_vertices(  # noqa: D102
+        self, k: int, direction: np.ndarray
+    ) -> np.ndarray:
+        d = np.asarray(direction, dtype=float).reshape(3)
+        d = d / np.linalg.norm(d)
+        body = self.bodies[k]
+        vertices = np.asarray(body.vertices, dtype=float)
+        geometry_object = self.robot.collision_model.geometryObjects[
+            int(body.geometry)
+        ]
+        lowest = _lowest_along(
+            self.robot.hulls[int(body.geometry)],
+            geometry_object.placement,
+            d,
+        )
+        if lowest is None or float((vertices @ d).min()) >= lowest - 1e-9:
+            return vertices
+        hull = ConvexHull(vertices)
+        normals = np.vstack([hull.equations[:, :3], -d])
+        offsets = np.append(-hull.equations[:, 3], -lowest)
+        interior = _interior_point(
+            self.robot.hulls[int(body.geometry)], geometry_object.placement
+        )
+        try:
+            return polytope_vertices(normals, offsets, interior)
+        except ValueError:  # degenerate geometry: the uncut polytope
+            return vertices
 
     def self_rows(self, kin, a, b, margin, plane):  # noqa: D102
         assert plane is not None
@@ -446,6 +530,191 @@ class PolytopeSet(BodySet):
         return p1, p2
 
 
+def _joint_heights_sx(
+    kin: SymbolicKinematics,
+    joint: int,
+    vertices: np.ndarray,
+    w: Any,
+    offset: Any,
+) -> ca.SX:
+    r"""Heights :math:`w^T v_i(q) - \beta` of joint-frame points (n, 1).
+
+    Computed as :math:`V (R^T w) + w^T p - \beta` with the local vertices
+    :math:`V` (n, 3) numeric and the joint placement :math:`(R, p)`: a few
+    SX nodes per vertex instead of a world vertex each (smaller
+    derivatives, faster solver creation).
+    """
+    R, p = kin.joint_placement(joint)
+    local = ca.DM(np.asarray(vertices, dtype=float))
+    return local @ (R.T @ w) + (ca.dot(w, p) - offset)
+
+
+def touch_rows(
+    kin: SymbolicKinematics,
+    joint: int,
+    vertices: np.ndarray,
+    obstacle: HalfSpace | Box,
+    face: int | None,
+    allowance: float,
+    label: str,
+    symbols: Mapping[str, ca.SX] | None = None,
+) -> Rows:
+    r"""Rows keeping touch vertices on or above a planar support surface.
+
+    :math:`n^T v_i(q) - h \ge -a` for the plane :math:`n^T x = h` of a
+    half-space or of a box's face (see the module docstring).
+
+    Args:
+        kin: Symbolic kinematics.
+        joint: Joint carrying the vertices.
+        vertices: Touch vertices (n, 3) in the joint frame [m].
+        obstacle: The supporting half-space or box.
+        face: Its face (:func:`posegen.environment.support_face`).
+        allowance: Largest depth :math:`a` [m] below the plane.
+        label: What the vertices belong to (row labels).
+        symbols: The obstacle's NLP parameters (default: its numbers as
+            constants).
+
+    Returns:
+        One row per vertex.
+
+    Raises:
+        InvalidInputError: For a bar (see :func:`touch_bar_rows`).
+    """
+    if isinstance(obstacle, Bar):
+        raise InvalidInputError(
+            "obstacle",
+            obstacle.name,
+            "a bar's touch rows need a separating plane (touch_bar_rows)",
+        )
+    local = np.asarray(vertices, dtype=float)
+    normal, offset = _support_plane(obstacle, face, symbols)
+    where = f"{label} / {obstacle.name}"
+    return Rows(
+        _joint_heights_sx(kin, joint, local, normal, offset),
+        np.full(len(local), -float(allowance)),
+        tuple(f"{where} touch vertex {i}" for i in range(len(local))),
+    )
+
+
+def touch_bar_rows(
+    kin: SymbolicKinematics,
+    members: Sequence[tuple[int, np.ndarray, float, str]],
+    obstacle: Bar,
+    plane: ca.SX,
+    symbols: Mapping[str, ca.SX] | None = None,
+) -> Rows:
+    r"""Rows keeping touch vertices out of a bar, one plane for all.
+
+    The separating-plane rows of the module docstring, the vertices of
+    every member on one side of the plane :math:`(w, \beta)` to within
+    their allowances and the bar on the other: one plane per contact and
+    bar, the contact's links held as one convex body (four variables in
+    all).
+
+    Args:
+        kin: Symbolic kinematics.
+        members: ``(joint, touch vertices (n, 3) in its frame [m],
+            allowance [m], label)`` of each member.
+        obstacle: The bar.
+        plane: Separating-plane variable ``(w, beta)`` (4, 1).
+        symbols: The bar's NLP parameters (default: its numbers as
+            constants).
+
+    Returns:
+        One row per vertex, one per bar end, and the norm row.
+    """
+    w, beta = plane[:3], plane[3]
+    heights = []
+    lower = []
+    labels: list[str] = []
+    for joint, vertices, allowance, label in members:
+        local = np.asarray(vertices, dtype=float)
+        heights.append(_joint_heights_sx(kin, joint, local, w, beta))
+        lower.append(np.full(len(local), -float(allowance)))
+        where = f"{label} / {obstacle.name}"
+        labels += [f"{where} touch vertex {i}" for i in range(len(local))]
+    ends, radius = _obstacle_generators(obstacle, symbols)
+    generators = ends if isinstance(ends, ca.SX) else ca.DM(np.asarray(ends))
+    side = [
+        beta - ca.dot(w, generators[i, :].T) - radius
+        for i in range(generators.shape[0])
+    ]
+    labels += [f"{obstacle.name} touch side {i}" for i in range(len(side))]
+    labels.append(f"{obstacle.name} touch plane norm")
+    return Rows(
+        ca.vertcat(*heights, *side, 1.0 - ca.sumsqr(w)),
+        np.concatenate([*lower, np.zeros(len(side) + 1)]),
+        tuple(labels),
+    )
+
+
+def _support_plane(
+    obstacle: Obstacle, face: int | None, symbols: Mapping[str, ca.SX] | None
+) -> tuple[Any, Any]:
+    r"""Outward unit normal :math:`n` and offset :math:`h` of a face.
+
+    A half-space's plane, or the plane of face ``face`` of a box (see
+    :func:`posegen.environment.box_face_vertices`) computed from its
+    corners :math:`c_j` (the NLP parameters if given): with :math:`\bar
+    c_+` and :math:`\bar c_-` the centres of the face and of the opposite
+    face, :math:`n = (\bar c_+ - \bar c_-) / \|\bar c_+ - \bar c_-\|`
+    and :math:`h = n^T \bar c_+`.
+    """
+    if isinstance(obstacle, HalfSpace):
+        return _half_space(obstacle, symbols)
+    if not isinstance(obstacle, Box) or face is None:
+        raise InvalidInputError(
+            "obstacle", obstacle, "expected a half-space or a box face"
+        )
+    corners = (
+        symbols["vertices"]
+        if symbols is not None
+        else ca.DM(np.asarray(obstacle.vertices, dtype=float))
+    )
+    on, off = box_face_vertices(face)
+    centre = ca.sum1(ca.vertcat(*(corners[j, :] for j in on))).T / 4.0
+    opposite = ca.sum1(ca.vertcat(*(corners[j, :] for j in off))).T / 4.0
+    normal = (centre - opposite) / ca.norm_2(centre - opposite)
+    return normal, ca.dot(normal, centre)
+
+
+def _lowest_along(
+    geometry: coal.CollisionGeometry, placement: pin.SE3, direction: np.ndarray
+) -> float | None:
+    r""":math:`\min_x d^T x` [m] over a geometry placed in a joint frame.
+
+    Exact for the hull's vertices (meshes, convex polytopes, boxes) and
+    in closed form for spheres, capsules and cylinders; None for another
+    shape.
+    """
+    rotation = np.asarray(placement.rotation, dtype=float)
+    local = rotation.T @ direction
+    shift = float(direction @ np.asarray(placement.translation, dtype=float))
+    points = _geometry_vertices(geometry)
+    if points is not None:
+        return shift + float((points @ local).min())
+    if isinstance(geometry, coal.Sphere):
+        return shift - float(geometry.radius) * float(np.linalg.norm(local))
+    if isinstance(geometry, (coal.Capsule, coal.Cylinder)):
+        radius = float(geometry.radius)
+        half = float(geometry.halfLength)
+        axial = half * abs(float(local[2]))
+        if isinstance(geometry, coal.Capsule):
+            return shift - radius * float(np.linalg.norm(local)) - axial
+        return shift - radius * float(np.linalg.norm(local[:2])) - axial
+    return None
+
+
+def _interior_point(
+    geometry: coal.CollisionGeometry, placement: pin.SE3
+) -> np.ndarray:
+    """A point inside a geometry (its hull vertices' mean), joint frame."""
+    points = _geometry_vertices(geometry)
+    centre = np.zeros(3) if points is None else points.mean(axis=0)
+    return np.asarray(placement.act(centre), dtype=float)
+
+
 def _convex(vertices: np.ndarray) -> Any:
     """The coal convex hull of points (n, 3) [m]."""
     points = coal.StdVec_Vec3s()
@@ -483,4 +752,6 @@ __all__ = [
     "PolytopeSet",
     "Rows",
     "body_set",
+    "touch_bar_rows",
+    "touch_rows",
 ]

@@ -17,7 +17,15 @@ An :class:`Environment` is a tuple of named convex obstacles:
 Every robot link avoids every obstacle, except that a link in contact may
 touch the obstacles that support its contact (the obstacles whose surface
 passes within :data:`SUPPORT_TOLERANCE` of one of the contact's points,
-see :func:`supporting_obstacles`).
+see :func:`supporting_obstacles`): it may lie on their *support surface*
+(:func:`support_face`) but not go into it by more than
+:data:`TOUCH_ALLOWANCE` (see
+:func:`posegen.constraints.collision.touch_pairs`). The support surface
+of a half-space is its plane; of a box, the plane of the face the
+contact lies on, over its whole extent (conservative near the face's
+edges: a finger reaching past a table's edge still stays above the
+table's top plane); of a bar, the bar itself (the NLP separates the
+links from it by a plane, exactly).
 
 When a scenario gives no environment, :func:`default_environment` builds
 one from the contacts: a horizontal floor under the lowest contact point,
@@ -74,6 +82,15 @@ GRASP_BAR_HALF_LENGTH: float = 0.3
 
 #: Name of the default floor.
 FLOOR_NAME: str = "floor"
+
+#: Depth [m] by which a link in contact may reach into the support
+#: surface of an obstacle supporting its contact (:func:`support_face`):
+#: the NLP keeps every vertex of the link's outer polytope at or above
+#: the surface less this, so that it may touch the surface (its contact
+#: point lies on it) while the mesh check of the result
+#: (``DEFAULT_PENETRATION_TOL`` = 5 mm in :mod:`posegen.solve`) passes
+#: with a margin.
+TOUCH_ALLOWANCE: float = 1e-3
 
 #: Extent [m] of a half-space when drawn or converted to a finite shape.
 HALF_SPACE_EXTENT: float = 4.0
@@ -339,7 +356,12 @@ def supporting_obstacles(
 
 
 def _faces(obstacle: Obstacle) -> list[tuple[np.ndarray, float]]:
-    """Planar faces ``(outward unit normal, offset)`` of an obstacle."""
+    """Planar faces ``(outward unit normal, offset)`` of an obstacle.
+
+    A box's faces are in the order of :func:`box_face_vertices`: face
+    ``2 a + s`` is normal to its axis ``a`` (0, 1, 2), on the negative
+    (``s = 0``) or positive (``s = 1``) side.
+    """
     if isinstance(obstacle, HalfSpace):
         return [(obstacle.normal, obstacle.offset)]
     if isinstance(obstacle, Box):
@@ -352,6 +374,139 @@ def _faces(obstacle: Obstacle) -> list[tuple[np.ndarray, float]]:
                 )
         return faces
     return []
+
+
+def box_face_vertices(face: int) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """Corners of a box face and of the opposite face.
+
+    The corners are indexed as in :attr:`Box.vertices` (corner ``4 i_x +
+    2 i_y + i_z`` at ``center + R (s * size / 2)``, ``s_j = 2 i_j - 1``).
+    Face ``2 a + s`` is normal to box axis ``a``, on the side of sign
+    ``2 s - 1``.
+
+    Args:
+        face: Face index in ``0..5``.
+
+    Returns:
+        The 4 corner indices of the face and the 4 of the opposite face.
+
+    Raises:
+        InvalidInputError: If ``face`` is not in ``0..5``.
+    """
+    if isinstance(face, bool) or face not in range(6):
+        raise InvalidInputError("face", face, "expected an index in 0..5")
+    axis, side = divmod(face, 2)
+    bit = 4 >> axis
+    on = tuple(k for k in range(8) if bool(k & bit) == bool(side))
+    off = tuple(k for k in range(8) if bool(k & bit) != bool(side))
+    return on, off
+
+
+def face_plane(
+    obstacle: HalfSpace | Box, face: int
+) -> tuple[np.ndarray, float]:
+    """Plane ``(outward unit normal n, offset h)`` of an obstacle's face.
+
+    The obstacle lies in :math:`n^T x \\le h` (a box: entirely, not only
+    its face).
+
+    Args:
+        obstacle: A half-space (face 0) or a box (faces ``0..5``, see
+            :func:`box_face_vertices`).
+        face: Face index.
+
+    Returns:
+        The unit normal (3,) [-] and the offset [m].
+
+    Raises:
+        InvalidInputError: If the obstacle is a bar or ``face`` is out of
+            range.
+    """
+    if not isinstance(obstacle, (HalfSpace, Box)):
+        raise InvalidInputError(
+            "obstacle", obstacle, "expected a half-space or a box"
+        )
+    faces = _faces(obstacle)
+    if isinstance(face, bool) or face not in range(len(faces)):
+        raise InvalidInputError(
+            "face", face, f"expected an index in 0..{len(faces) - 1}"
+        )
+    normal, offset = faces[face]
+    return np.array(normal), float(offset)
+
+
+def support_surface_distance(
+    obstacle: Obstacle, face: int | None, points: npt.ArrayLike
+) -> np.ndarray:
+    """Signed distances (n,) [m] of points (n, 3) to a support surface.
+
+    The support surface of :func:`support_face`: the plane
+    :math:`n^T x = h` of a half-space or of a box face (distance
+    :math:`n^T x - h`), which has the whole obstacle on its negative side,
+    so that a point at distance :math:`\\ge -\\delta` from it is at most
+    :math:`\\delta` inside the obstacle; for a bar, the bar itself
+    (:meth:`Bar.signed_distance`).
+
+    Args:
+        obstacle: The obstacle.
+        face: Its face (:func:`support_face`; None for a half-space's
+            only face or a bar).
+        points: World points (n, 3) [m].
+
+    Raises:
+        InvalidInputError: If ``face`` is not a face of a box.
+    """
+    p = np.atleast_2d(np.asarray(points, dtype=float))
+    if isinstance(obstacle, Bar):
+        return obstacle.signed_distance(p)
+    if face is None and isinstance(obstacle, HalfSpace):
+        face = 0
+    if face is None:
+        raise InvalidInputError("face", face, "expected a box face 0..5")
+    normal, offset = face_plane(obstacle, face)
+    return p @ normal - offset
+
+
+def support_face(
+    obstacle: Obstacle,
+    points: npt.ArrayLike,
+    normal: npt.ArrayLike | None = None,
+) -> int | None:
+    """The face of an obstacle that a contact lies on.
+
+    A half-space has one face (0). For a box, the face whose plane is
+    nearest to the contact points (smallest largest distance), ties (a
+    contact at an edge, within 1 mm) broken by the face whose outward
+    normal is closest to the contact normal. A bar has no planar face
+    (None): its support surface is the bar itself.
+
+    Args:
+        obstacle: The supporting obstacle.
+        points: World contact points (k, 3) [m].
+        normal: Contact normal (3,) [-], from the environment into the
+            robot (None: distances only).
+
+    Returns:
+        The face index (see :func:`box_face_vertices`), or None for a bar.
+    """
+    if isinstance(obstacle, Bar):
+        return None
+    if isinstance(obstacle, HalfSpace):
+        return 0
+    p = np.atleast_2d(np.asarray(points, dtype=float))
+    n = None if normal is None else _unit(normal, "normal")
+    faces = _faces(obstacle)
+    gaps = np.array(
+        [
+            np.abs(p @ face_normal - offset).max()
+            for face_normal, offset in faces
+        ]
+    )
+    near = np.flatnonzero(gaps <= gaps.min() + 1e-3)
+    if n is None or len(near) == 1:
+        return int(near[np.argmin(gaps[near])])
+    alignment = [float(faces[k][0] @ n) for k in near]
+    return int(near[int(np.argmax(alignment))])
 
 
 def support_patch(

@@ -156,6 +156,7 @@ GROUPS: tuple[str, ...] = (
     "friction",
     "collision",
     "environment",
+    "support",
     "com region",
     "robust equilibrium",
 )

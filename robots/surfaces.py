@@ -32,7 +32,10 @@ Planar faces (kind ``"surface"``, 4 points): palms, forearms, knees.
 
     * the surface z axis is ``-n`` and the plane z = 0 is the supporting
       plane ``n . v = max(n . V)`` of the hulls, so every hull vertex has
-      z >= 0: when the face lies flat on a table nothing goes below it;
+      z >= 0: when the face lies flat on a table nothing goes below it.
+      ``V`` holds the geometry of the selected links in both the
+      collision model and the fallback (visual) model, and every
+      collision hull on the link's joint;
     * the *footprint* is the part of one hull within ``max_gap`` of that
       plane (the slab 0 <= z <= ``max_gap``), projected on the plane, and
       optionally restricted to a band along the rectangle's length axis
@@ -590,6 +593,56 @@ def _link_geometries(
     )
 
 
+def _supported_vertices(
+    model: pin.Model,
+    geometry_models: Sequence[pin.GeometryModel],
+    frame_id: int,
+    descendants: bool,
+    q: np.ndarray,
+) -> dict[tuple[int, int], np.ndarray]:
+    """Points of every geometry a face's plane must support, link frame.
+
+    The geometry of the selected frames (the link's frame, and with
+    ``descendants`` the frames below it) in every model (collision, then
+    the fallback visual), and every object of the first model (the
+    collision model, which the mesh checks use) rigidly attached to the
+    link's joint, on any frame of it.
+
+    Args:
+        model: Pinocchio model.
+        geometry_models: Collision model, then the fallback models.
+        frame_id: Frame of the link.
+        descendants: Also the frames below the link.
+        q: Configuration (``model.nq``) placing the descendant links.
+
+    Returns:
+        ``(model index, object index)`` to the points (n, 3) [m] whose
+        convex hull contains the object, in the link frame.
+    """
+    frames = frame_subtree(model, frame_id) if descendants else {frame_id}
+    joint = model.frames[frame_id].parentJoint
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    frame_inverse = data.oMf[frame_id].inverse()
+    out: dict[tuple[int, int], np.ndarray] = {}
+    for which, geometry_model in enumerate(geometry_models):
+        geometry_data = pin.GeometryData(geometry_model)
+        pin.updateGeometryPlacements(
+            model, data, geometry_model, geometry_data, q
+        )
+        for k, geometry_object in enumerate(geometry_model.geometryObjects):
+            if geometry_object.parentFrame not in frames and not (
+                which == 0 and geometry_object.parentJoint == joint
+            ):
+                continue
+            transform = frame_inverse * geometry_data.oMg[k]
+            vertices = _extent_vertices(geometry_object)
+            out[(which, k)] = (
+                vertices @ transform.rotation.T + transform.translation
+            )
+    return out
+
+
 def _polygon_centroid(polygon: np.ndarray) -> np.ndarray:
     """Centroid of a convex polygon given by its vertices in order.
 
@@ -717,9 +770,16 @@ def planar_surface(
 ) -> ContactSurface:
     """Build a rectangular contact face of a link from its hull.
 
-    See the module docstring for the construction. The supporting plane is
-    computed from all the selected geometry; the rectangle lies in the
-    footprint of one geometry object, the one with the largest footprint.
+    See the module docstring for the construction. The plane is a
+    supporting plane of the union of all the geometry that could touch a
+    table under the face: the geometry of the selected frames (``frame``,
+    and its descendants if asked) in both models (``geometry_model`` and
+    ``fallback_model``), and every object of ``geometry_model`` rigidly
+    attached to the link's joint (e.g. g1's wrist hull beside its rubber
+    hand, which has visual geometry only): nothing of it lies below the
+    plane. The rectangle lies in the footprint of one selected geometry
+    object of the first model that has some, the one with the largest
+    footprint.
 
     Args:
         model: Pinocchio model.
@@ -783,7 +843,6 @@ def planar_surface(
     if fallback_model is not None:
         models.append(fallback_model)
     which, selected = _link_geometries(model, models, frame_id, descendants)
-    used_model = models[which]
     if which > 0:
         logger.info(
             "%s: no collision geometry on frame %s, using the fallback model",
@@ -793,23 +852,16 @@ def planar_surface(
     configuration = (
         pin.neutral(model) if q is None else np.asarray(q, dtype=float)
     )
-    data = model.createData()
-    geometry_data = pin.GeometryData(used_model)
-    pin.updateGeometryPlacements(
-        model, data, used_model, geometry_data, configuration
+    supported = _supported_vertices(
+        model, models, frame_id, descendants, configuration
     )
-    pin.updateFramePlacements(model, data)
-    frame_inverse = data.oMf[frame_id].inverse()
-    # Vertices of each geometry in the link frame.
-    link_vertices = []
-    for k in selected:
-        transform = frame_inverse * geometry_data.oMg[k]
-        vertices = _extent_vertices(used_model.geometryObjects[k])
-        link_vertices.append(
-            vertices @ transform.rotation.T + transform.translation
-        )
+    # Vertices of each geometry in the link frame: the footprint's
+    # candidates are the selected objects of the first model with some.
+    link_vertices = [supported[(which, k)] for k in selected]
     outward = -rotation[:, 2]
-    height = max(float((v @ outward).max()) for v in link_vertices)
+    # The plane supports every geometry, selected or not (a collision
+    # hull on the link's joint, g1's wrist beside its rubber hand).
+    height = max(float((v @ outward).max()) for v in supported.values())
     plane_origin = height * outward
     halfspaces = np.zeros((0, 4))
     if region is not None:

@@ -16,10 +16,14 @@ from posegen.environment import (
     Box,
     Environment,
     HalfSpace,
+    box_face_vertices,
     default_environment,
     environment_from_list,
+    face_plane,
     obstacle_from_dict,
     obstacle_to_dict,
+    support_face,
+    support_surface_distance,
     supporting_obstacles,
 )
 
@@ -229,3 +233,90 @@ def test_patch_never_reaches_into_another_contact():
     # Away from the other contact, the patch keeps its 5 cm margin.
     far = tilted.act(np.array([0.1 + 0.049, 0.0, -0.001]))
     assert left.signed_distance(far[None])[0] < 0
+
+
+ROTATED_BOX = Box(
+    "b", [0.2, -0.1, 0.5], pin.rpy.rpyToMatrix(0.3, -0.2, 0.7), [0.4, 0.6, 1.0]
+)
+
+
+def test_box_faces_planes_and_corners():
+    """Face 2a+s holds the 4 corners with sign 2s-1 on axis a, in its
+    plane; the opposite corners are the box's size behind it."""
+    vertices = ROTATED_BOX.vertices
+    for face in range(6):
+        on, off = box_face_vertices(face)
+        assert sorted(on + off) == list(range(8))
+        normal, offset = face_plane(ROTATED_BOX, face)
+        axis, side = divmod(face, 2)
+        assert normal == pytest.approx(
+            (2 * side - 1) * ROTATED_BOX.rotation[:, axis]
+        )
+        assert vertices[list(on)] @ normal == pytest.approx([offset] * 4)
+        assert vertices[list(off)] @ normal == pytest.approx(
+            [offset - ROTATED_BOX.size[axis]] * 4
+        )
+
+
+def test_support_face_of_a_contact():
+    """The face a contact lies on: the top, a side, and at an edge the
+    one facing the contact normal; a half-space's only face; no face for
+    a bar."""
+    top = (
+        ROTATED_BOX.center
+        + 0.5 * ROTATED_BOX.size[2] * ROTATED_BOX.rotation[:, 2]
+    )
+    side = (
+        ROTATED_BOX.center
+        - 0.5 * ROTATED_BOX.size[0] * ROTATED_BOX.rotation[:, 0]
+    )
+    assert support_face(ROTATED_BOX, [top]) == 5
+    assert support_face(ROTATED_BOX, [side]) == 0
+    on, _ = box_face_vertices(5)
+    edge = ROTATED_BOX.vertices[[k for k in on if k & 4]]  # +x edge of top
+    assert support_face(ROTATED_BOX, edge, ROTATED_BOX.rotation[:, 2]) == 5
+    assert support_face(ROTATED_BOX, edge, ROTATED_BOX.rotation[:, 0]) == 1
+    floor = HalfSpace("f", [0, 0, 0], [0, 0, 1])
+    assert support_face(floor, [[1.0, 2.0, 0.0]]) == 0
+    assert (
+        support_face(Bar("bar", [0, 0, 1], [1, 0, 1], 0.02), [[0, 0, 1]])
+        is None
+    )
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(st.lists(st.floats(-1.5, 1.5), min_size=3, max_size=3))
+def test_support_planes_contain_their_box(point):
+    """A box face's plane has the whole box on its negative side: its
+    distance is at most the exact signed distance everywhere, and equal
+    to it above the face, within its extent."""
+    p = np.array([point])
+    for face in range(6):
+        surface = support_surface_distance(ROTATED_BOX, face, p)[0]
+        assert surface <= ROTATED_BOX.signed_distance(p)[0] + 1e-12
+    local = np.array([0.1, -0.2, 0.5 + abs(point[2])])
+    above = ROTATED_BOX.center + ROTATED_BOX.rotation @ local
+    assert support_surface_distance(ROTATED_BOX, 5, [above])[0] == (
+        pytest.approx(ROTATED_BOX.signed_distance([above])[0])
+    )
+    floor = HalfSpace("f", [0, 0, 0.1], [0, 0, 1])
+    assert support_surface_distance(floor, None, p)[0] == pytest.approx(
+        point[2] - 0.1
+    )
+    bar = Bar("bar", [-0.5, 0.1, 0.2], [0.6, -0.3, 0.4], 0.05)
+    assert support_surface_distance(bar, None, p) == pytest.approx(
+        bar.signed_distance(p)
+    )
+
+
+def test_bad_faces_raise():
+    with pytest.raises(InvalidInputError, match="face.*0..5.*6"):
+        box_face_vertices(6)
+    with pytest.raises(InvalidInputError, match="face.*0..5"):
+        face_plane(ROTATED_BOX, -1)
+    with pytest.raises(InvalidInputError, match="face.*0..0"):
+        face_plane(HalfSpace("f", [0, 0, 0], [0, 0, 1]), 1)
+    with pytest.raises(InvalidInputError, match="half-space or a box"):
+        face_plane(Bar("bar", [0, 0, 1], [1, 0, 1], 0.02), 0)  # type: ignore[arg-type]
+    with pytest.raises(InvalidInputError, match="box face"):
+        support_surface_distance(ROTATED_BOX, None, [[0, 0, 0]])

@@ -2,12 +2,16 @@
 
 Staggered feet, a wide yawed stance, a 15 degree slope, a 20 cm step, a
 palm on a table at 0.75 m, two palms on a table, a hand and a palm on a
-side wall, pulling a handle and a foot on a wall (``tests/data``; the
-box squeeze is the shipped ``talos_squeeze_box``, the bar grasp
-``talos_bar_grasp``). Each is solved static and robust (lozenge 1.0)
-with self-collisions and the default environment, then checked by
+side wall, pulling a handle, a foot on a wall, a point hand on a table
+at 0.75 m and two point hands on a bar (``tests/data``; the box squeeze
+is the shipped ``talos_squeeze_box``, the bar grasp ``talos_bar_grasp``).
+Each is solved static and robust (lozenge 1.0) with self-collisions and
+the default environment (or the scenario's), then checked by
 :func:`posegen.verify.verify_posture` (Pinocchio, coal on the meshes, a
-separate equilibrium SOCP), not by the NLP's own values.
+separate equilibrium SOCP), not by the NLP's own values. No hull ends
+deeper in an obstacle than the touch allowance (links in contact touch
+their supports; a point hand's fingertips used to end 35-47 mm inside
+the table or the bar).
 
 The palm on the side wall must turn outward: at the reference posture
 it faces the thigh, half a turn from its target, where the contact rows
@@ -21,6 +25,7 @@ import numpy as np
 import pytest
 
 from posegen import InvalidInputError, parse_scenario, solve_posture
+from posegen.environment import TOUCH_ALLOWANCE
 from posegen.solve import flipped_contacts, orienting_start
 from posegen.verify import verify_posture
 from robots import surface_placement
@@ -40,6 +45,8 @@ def test_user_scenario_solves_and_verifies(document, robust):
     assert solution.iterations < 100
     report = verify_posture(solution)
     assert report.ok, report.summary()
+    # coal on the hulls: touching, not sinking (0.2 mm for rounding).
+    assert report["environment penetration"].value <= TOUCH_ALLOWANCE + 2e-4
 
 
 def test_palm_facing_away_gets_an_orienting_start():

@@ -11,6 +11,13 @@ Only pairs close at the reference posture are constrained at first
 are *candidates*, checked at the solution and added by
 :func:`posegen.solve.solve_posture` when needed. Separating planes start
 through the closest points (:func:`initial_planes`).
+
+A contact link and the links just below it (:data:`CONTACT_NEIGHBOURHOOD`)
+are not kept apart from the obstacles that support the contact: they may
+touch them. They may not go *into* them either: :func:`touch_pairs` keeps
+each of their polytopes on or above the obstacle's support surface, to
+within :data:`~posegen.environment.TOUCH_ALLOWANCE` (touch rows, see
+:mod:`posegen.bodies`), constrained from the start.
 """
 
 from __future__ import annotations
@@ -18,11 +25,13 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 import pinocchio as pin
+from scipy.spatial import ConvexHull, QhullError
 
 from robots import RobotModel
 
@@ -35,10 +44,14 @@ from ..bodies import (
 )
 from ..bodies import Rows as BodyRows
 from ..environment import (
+    TOUCH_ALLOWANCE,
     Bar,
     Box,
     Environment,
+    HalfSpace,
     Obstacle,
+    face_plane,
+    support_face,
     supporting_obstacles,
 )
 from ..exceptions import InvalidInputError
@@ -82,8 +95,9 @@ PLANE_MIN_MARGIN: float = 1e-3
 #: Links below a contact link within this distance [m] of the contact
 #: (all of their hull at the reference posture), e.g. a gripper's
 #: fingers beyond its palm, share the contact link's exemption from the
-#: obstacles supporting the contact; farther ones (a foot below a knee
-#: contact) do not.
+#: obstacles supporting the contact (they may touch them, see
+#: :func:`touch_pairs`); farther ones (a foot below a knee contact) do
+#: not.
 CONTACT_NEIGHBOURHOOD: float = 0.15
 
 #: Default collision bodies of the NLP (see :mod:`posegen.bodies`).
@@ -209,8 +223,10 @@ def environment_candidates(
     contact link (the surface frame's parent joint and the joints below
     it, e.g. the gripper fingers beyond a palm) may touch the obstacles
     that support that contact (:func:`posegen.environment.
-    supporting_obstacles`). The returned posture's meshes are checked
-    against every obstacle anyway (:mod:`posegen.verify`).
+    supporting_obstacles`): they are kept on or above those obstacles'
+    support surfaces by the touch rows of :func:`touch_pairs` instead.
+    The returned posture's meshes are checked against every obstacle
+    anyway (:mod:`posegen.verify`).
 
     Args:
         robot: The robot.
@@ -239,6 +255,215 @@ def environment_candidates(
         for o in range(len(environment))
         if (bodies.parent_joint(k), o) not in exempt
     ]
+
+
+@dataclass(frozen=True)
+class TouchPair:
+    """A link in contact kept on or above a supporting obstacle.
+
+    Attributes:
+        joint: Joint carrying the link(s).
+        obstacle: Obstacle index.
+        face: The obstacle's support face
+            (:func:`posegen.environment.support_face`; None for a bar).
+        allowance: Largest depth [m] of the touch vertices into the
+            obstacle.
+        target: Index of the contact target.
+        contact: Name of the contact surface.
+        label: What the vertices belong to: the joint's name.
+        vertices: Touch vertices (n, 3) in the joint frame [m], read-only:
+            the extreme points of the touch polytopes
+            (:meth:`posegen.bodies.BodySet.touch_vertices`) of the bodies
+            on the joint.
+    """
+
+    joint: int
+    obstacle: int
+    face: int | None
+    allowance: float
+    target: int
+    contact: str
+    label: str
+    vertices: np.ndarray = field(compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        vertices = np.array(self.vertices, dtype=float)
+        vertices.setflags(write=False)
+        object.__setattr__(self, "vertices", vertices)
+        check_margin("allowance", self.allowance)
+
+
+def _constant_heights(
+    target: ContactTarget, obstacle: Obstacle, face: int | None
+) -> bool:
+    """Whether the contact fixes the heights of its link above a surface.
+
+    A ``"fixed"`` contact fixes the link's placement; a ``"normal"`` one
+    fixes it up to a rotation about the contact normal, which leaves the
+    heights above a plane normal to it unchanged.
+    """
+    if target.kind == "fixed":
+        return True
+    if target.kind != "normal" or not isinstance(obstacle, (HalfSpace, Box)):
+        return False
+    normal, _ = face_plane(obstacle, 0 if face is None else face)
+    return bool(abs(float(normal @ target.normal)) >= 1.0 - 1e-9)
+
+
+def touch_pairs(
+    robot: RobotModel,
+    targets: Sequence[ContactTarget],
+    environment: Environment,
+    bodies: BodySet | None = None,
+    *,
+    allowance: float = TOUCH_ALLOWANCE,
+) -> list[TouchPair]:
+    r"""Bodies in contact kept on or above the obstacles supporting them.
+
+    For each contact, each obstacle supporting it
+    (:func:`posegen.environment.supporting_obstacles`) has a support
+    surface (:func:`posegen.environment.support_face`: a plane or a bar's
+    cylinder; coplanar supports count once), and each joint of the
+    contact link and of the links just below it
+    (:data:`CONTACT_NEIGHBOURHOOD`) gets rows keeping its *touch vertices*
+    on or above that surface, less an allowance
+    (:func:`posegen.bodies.touch_rows`, :func:`posegen.bodies.
+    touch_bar_rows`). The touch vertices are the extreme points of the
+    joint's bodies' polytopes, each cut by the support half-space of its
+    collision geometry along the contact normal :math:`n` (the surface z
+    axis, in the joint frame at the reference posture): a cut polytope
+    still contains its geometry, and its lowest point along :math:`n` is
+    the geometry's.
+
+    * The contact link's own joint (rigidly attached to the surface):
+      under a ``"fixed"`` contact, or a ``"normal"`` one on a plane
+      normal to the contact's, its heights above the surface are fixed by
+      the contact, so it gets no rows (the surface construction puts the
+      link's geometry above the contact plane, and the mesh check of the
+      result covers the rest). Otherwise (a ``"point"`` contact, whose
+      orientation is free) its allowance is :math:`a + \max(0, \delta)`,
+      with :math:`\delta` the depth of its touch vertices below the
+      surface plane when the surface frame lies on the support (z axis
+      along the normal): 0 when the contact point lies on the plane
+      supporting the geometry along :math:`n` (catalog point hands), so
+      that touching stays feasible.
+    * A joint below it (fingers below a palm), which may move, gets the
+      allowance :math:`a`.
+
+    Capsule sets have no touch rows: their bodies stay exempt.
+
+    Args:
+        robot: The robot.
+        targets: Contact targets.
+        environment: The obstacles.
+        bodies: The collision bodies (default:
+            :data:`DEFAULT_COLLISION_GEOMETRY`).
+        allowance: :math:`a` [m] >= 0.
+
+    Returns:
+        The pairs, by contact, then joint, then obstacle.
+
+    Raises:
+        InvalidInputError: If ``allowance`` is negative or not finite.
+    """
+    check_margin("touch_allowance", allowance)
+    if bodies is None:
+        bodies = body_set(robot, DEFAULT_COLLISION_GEOMETRY)
+    if not bodies.has_touch_rows:
+        return []
+    model = robot.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, robot.reference_posture())
+    pairs: list[TouchPair] = []
+    for index, target in enumerate(targets):
+        supports = _support_surfaces(environment, target)
+        if not supports:
+            continue
+        frame_id = model.getFrameId(target.surface.frame)
+        root = model.frames[frame_id].parentJoint
+        surface = data.oMf[frame_id] * target.surface.offset
+        for joint in sorted(_contact_neighbourhood(robot, target, root)):
+            members = [
+                k
+                for k in range(len(bodies))
+                if bodies.parent_joint(k) == joint
+            ]
+            rigid = joint == root
+            wanted = [
+                (o, face)
+                for o, face in supports
+                if not (
+                    rigid
+                    and _constant_heights(
+                        target, environment.obstacles[o], face
+                    )
+                )
+            ]
+            if not members or not wanted:
+                continue
+            placement = data.oMi[joint]
+            direction = placement.rotation.T @ surface.rotation[:, 2]
+            vertices = _extreme_points(
+                np.vstack(
+                    [bodies.touch_vertices(k, direction) for k in members]
+                )
+            )
+            depth = 0.0
+            if rigid:
+                origin = placement.actInv(surface.translation)
+                depth = max(
+                    0.0, -float(((vertices - origin) @ direction).min())
+                )
+            for o, face in wanted:
+                pairs.append(
+                    TouchPair(
+                        joint=joint,
+                        obstacle=o,
+                        face=face,
+                        allowance=allowance + depth,
+                        target=index,
+                        contact=target.surface.name,
+                        label=str(model.names[joint]),
+                        vertices=vertices,
+                    )
+                )
+    return pairs
+
+
+def _extreme_points(points: np.ndarray) -> np.ndarray:
+    """The vertices of the convex hull of points (n, 3) [m].
+
+    The lowest point of a union along any direction is one of them, so
+    the touch rows of a joint's bodies need no others.
+    """
+    try:
+        return points[ConvexHull(points).vertices]
+    except QhullError:  # flat or degenerate: keep them all
+        return points
+
+
+def _support_surfaces(
+    environment: Environment, target: ContactTarget
+) -> list[tuple[int, int | None]]:
+    """``(obstacle, face)`` of the distinct support surfaces of a contact.
+
+    Planes equal to within 1e-9 (the patch under a foot and the slope it
+    is on) are listed once: the same rows twice would be degenerate.
+    """
+    points = target.world_points
+    out: list[tuple[int, int | None]] = []
+    planes: list[np.ndarray] = []
+    for o in supporting_obstacles(environment, points, target.normal):
+        obstacle = environment.obstacles[o]
+        face = support_face(obstacle, points, target.normal)
+        if face is not None and isinstance(obstacle, (HalfSpace, Box)):
+            normal, offset = face_plane(obstacle, face)
+            plane = np.append(normal, offset)
+            if any(np.allclose(plane, p, atol=1e-9) for p in planes):
+                continue
+            planes.append(plane)
+        out.append((o, face))
+    return out
 
 
 def select_self_pairs(
