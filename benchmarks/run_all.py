@@ -11,6 +11,8 @@ Options:
     --out DIR: write ``DIR/REPORT.md`` and the figures and JSON to
         ``DIR/out/`` (default: ``benchmarks/``, the committed report).
     --skip NAME ...: scripts not to run (e.g. in the tests).
+    --reuse NAME ...: our scripts reported from their JSON in OUT/out/
+        (the last run's numbers, said so in the report) instead of run.
     --external-timeout S: wall-time cap of each external script [s].
 """
 
@@ -281,11 +283,46 @@ def run_own(name: str, quick: bool) -> dict[str, Any]:
     except Exception:  # report the failure, keep running the others
         result = {}
         status = "failed:\n" + traceback.format_exc()
+    took = time.perf_counter() - start
+    if status == "ok":
+        _record_time(name, took)
+    return {"name": name, "status": status, "time_s": took, "result": result}
+
+
+def _record_time(name: str, took: float) -> None:
+    """Add the run's wall time to the script's JSON (for ``--reuse``)."""
+    from robust_region.files import read_json
+
+    path = common.output_dir() / f"{name}.json"
+    try:
+        data = read_json(path)
+    except Exception:  # the script wrote no JSON: nothing to record
+        return
+    if isinstance(data, dict):
+        data["run_all_time_s"] = took
+        common.write_json(name, data)
+
+
+def reuse_own(name: str, folder: Path) -> dict[str, Any]:
+    """A script's entry from its last JSON (``--reuse``); never raises.
+
+    The time is the one :func:`run_own` recorded in the file
+    (``run_all_time_s``), None when it has none.
+    """
+    from robust_region.files import read_json
+
+    try:
+        result = read_json(folder / f"{name}.json")
+        status = "ok"
+    except Exception:  # a missing or broken file is reported, not fatal
+        result = {}
+        status = "failed:\n" + traceback.format_exc()
     return {
         "name": name,
         "status": status,
-        "time_s": time.perf_counter() - start,
+        "time_s": result.get("run_all_time_s"),
         "result": result,
+        "reused": status == "ok",
     }
 
 
@@ -446,7 +483,19 @@ def write_report(
         if status != "ok":
             lines += ["Status: **failed**", "", "```", status, "```", ""]
             continue
-        lines.append(f"Status: ok, {entry['time_s']:.1f} s.")
+        if entry.get("reused"):
+            took = (
+                f"{entry['time_s']:.1f} s"
+                if entry["time_s"] is not None
+                else "time not recorded"
+            )
+            lines.append(
+                f"Status: ok ({took}); not rerun for this report "
+                "(`--reuse`): the numbers of its previous run, "
+                f"`out/{entry['name']}.json`."
+            )
+        else:
+            lines.append(f"Status: ok, {entry['time_s']:.1f} s.")
         lines.append("")
         if name in NOTES:
             note = NOTES[name]
@@ -505,6 +554,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--skip", nargs="*", default=[], help="scripts")
     parser.add_argument(
+        "--reuse",
+        nargs="*",
+        default=[],
+        help="our scripts to report from their last JSON (not rerun)",
+    )
+    parser.add_argument(
         "--external-timeout",
         type=float,
         default=None,
@@ -520,6 +575,10 @@ def main(argv: list[str] | None = None) -> int:
     own = []
     for name in OWN:
         if name in args.skip:
+            continue
+        if name in args.reuse:
+            own.append(reuse_own(name, report_dir / "out"))
+            print(f"--- {name}: reused", flush=True)
             continue
         print(f"--- {name}", flush=True)
         own.append(run_own(name, args.quick))
