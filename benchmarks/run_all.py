@@ -143,6 +143,36 @@ def _robust_note(result: dict[str, Any]) -> str:
     return " ".join(p for p in parts if p)
 
 
+def _regions_note(result: dict[str, Any]) -> str:
+    """Figs. 4-5's note: how P and the bounds region shrink, gaps reached."""
+    tol = float(result.get("tol", 0.0))
+    parts = ["Same stance as the paper; volumes are inner approximations."]
+    for key, label, unit in (
+        ("fig04_lozenge", "Fig. 4, P of the lozenge", "gm"),
+        ("fig05_bounds", "Fig. 5, the bounds formulation", "radius"),
+    ):
+        rows = result.get(key) or []
+        if len(rows) < 2:
+            continue
+        first, last = rows[0], rows[-1]
+        ratio = first["volume_inner_m3"] / max(last["volume_inner_m3"], 1e-300)
+        gaps = [r["relative_gap"] for r in rows]
+        missed = sum(g > tol for g in gaps)
+        parts.append(
+            f"{label}: {first['volume_inner_m3']:.3g} m^3 at {unit} "
+            f"{first[unit]:g} to {last['volume_inner_m3']:.3g} m^3 at "
+            f"{last[unit]:g} m/s^2 ({ratio:.3g}x smaller); "
+            f"largest gap {max(gaps):.2%}"
+            + (
+                f", above the requested {tol:.0%} at {missed} of "
+                f"{len(rows)} (their iteration budget ran out)."
+                if missed
+                else f", all within the requested {tol:.0%}."
+            )
+        )
+    return " ".join(parts)
+
+
 def _testing_note(result: dict[str, Any]) -> str:
     """bench_testing's note, worded from its SOCP count."""
     socps = next(
@@ -172,11 +202,7 @@ NOTES: dict[str, Any] = {
     "bench_static": lambda result: _static_note(result),
     "fig08_sampling": lambda result: _fig08_note(result),
     "bench_robust": lambda result: _robust_note(result),
-    "fig04_05_06_regions": (
-        "Same stance as the paper; volumes are inner approximations at the "
-        "stated gap. Fig. 5 reproduces the fast isotropic shrinking of the "
-        "bounds formulation."
-    ),
+    "fig04_05_06_regions": lambda result: _regions_note(result),
     "bench_testing": lambda result: _testing_note(result),
     "fig13_14_robust2d": (
         "Area error: slice of the 3D inner approximation at c_z = h versus "
@@ -184,8 +210,8 @@ NOTES: dict[str, Any] = {
         "prism over the robust polygon spanning the CoM ball's diameter "
         "(the paper's construction, dashed); dotted: that prism clipped "
         "to the 3D static region (static prism ∩ CoM ball), which removes "
-        "the part of the error due only to the ball. The robust prism is "
-        "neither inside nor outside P, as the paper notes."
+        "the part of the error due only to the ball. The paper notes that "
+        "the robust prism is neither inside nor outside P."
     ),
     "bench_batch": (
         "Random stances (robust_region.examples.random_stance, seed 0), "
