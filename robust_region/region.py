@@ -94,6 +94,16 @@ DEFAULT_MAX_ITER_PRISMS = 3000
 #: ball (no SOCP, two qhull calls) take the rest.
 BALL_SHARE = 0.5
 
+#: Smallest share of the relaxation's initial support points (the six
+#: axis directions) beyond the CoM ball for which the curved-boundary path
+#: is taken [-]. Where the ball binds on most of the boundary (grasps,
+#: steps: 6 of 6) it pays (the paper's grasp: 4 iterations to 1 % instead
+#: of 965); where it only caps a region bounded elsewhere (feet on the
+#: ground: the top and bottom, 2 of 6) Algorithm 1 on P itself is 2-3x
+#: faster and gives smaller polytopes (measured on the paper's stance and
+#: on ``examples.random_stance``, 0-2 of 6).
+CURVED_MIN_SHARE = 0.5
+
 #: Share of the remaining gap aimed at by the ball polytopes [-] (their
 #: discretization constant varies by a few per cent).
 BALL_MARGIN = 0.8
@@ -583,6 +593,20 @@ def _recursive_region(
     except InfeasibleError as exn:
         raise NoEquilibriumError(problem.accelerations) from exn
     calls = 0
+    if clip is not None and ball is not None:
+        reach = np.linalg.norm(engine.points - ball.center, axis=1)
+        if np.mean(reach > ball.radius * (1.0 + 1e-9)) < CURVED_MIN_SHARE:
+            # The ball only caps the region: Algorithm 1 on P itself.
+            calls = oracle.calls
+            problem = build(stance)
+            oracle = SupportOracle(
+                problem, **fast_solver_options(solver_options)
+            )
+            clip = None
+            try:
+                engine = RecursiveProjection3D(oracle)
+            except InfeasibleError as exn:
+                raise NoEquilibriumError(problem.accelerations) from exn
     if clip is not None:
         calls = _check_ball_reached(
             stance, build, engine, clip, solver_options
@@ -758,7 +782,10 @@ def robust_polyhedron(
 
     **With a CoM ball** :math:`B` (the recursive method; see
     :mod:`robust_region.curved`), :math:`P = Q \cap B` is curved where
-    the ball binds. Algorithm 1 then runs on the relaxation
+    the ball binds. When it binds on most of the boundary (at least
+    :data:`CURVED_MIN_SHARE` of the relaxation's six initial support
+    points lie beyond :math:`B`: grasps, steps), Algorithm 1 runs on the
+    relaxation
     :math:`Q_\lambda = Q \cap \lambda B` (:math:`\lambda` =
     :data:`~robust_region.curved.RELAXED_RADIUS_SCALE`), stopping when the
     gap of its approximations *intersected with the ball* (exact volumes)
@@ -783,6 +810,13 @@ def robust_polyhedron(
       at most ``tol`` when ``converged``, so both bound :math:`V(P)` within
       ``tol``. ``timings["ball"]`` is the time of the cut [s], which comes
       after ``time_limit`` is checked.
+
+    Otherwise (the ball only caps a region bounded elsewhere, e.g. feet on
+    the ground) Algorithm 1 runs on :math:`P` itself, the ball a
+    constraint of each SOCP, as without a ball; where the ball binds, the
+    returned polytopes then have support points on the sphere as vertices
+    and planes through them as facets (the ``inner`` polytope is inside the
+    curved set, ``outer`` outside it).
 
     Args:
         stance: Contacts, mass and safeguards.

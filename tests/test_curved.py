@@ -378,7 +378,17 @@ BUDGET_STOP = {
 }
 
 
-def test_axis_aligned_stance_cut_by_the_ball():
+@pytest.fixture(params=["curved", "auto"])
+def curved_path(request, monkeypatch):
+    """Force the curved-boundary path, or let the region choose."""
+    import robust_region.region
+
+    if request.param == "curved":
+        monkeypatch.setattr(robust_region.region, "CURVED_MIN_SHARE", 0.0)
+    return request.param
+
+
+def test_axis_aligned_stance_cut_by_the_ball(curved_path):
     from robust_region.io import stance_from_dict
 
     stance = stance_from_dict(AXIS_ALIGNED)
@@ -389,7 +399,7 @@ def test_axis_aligned_stance_cut_by_the_ball():
 
 
 @pytest.mark.parametrize("max_iter", [7, 8, 9, 10])
-def test_converged_means_the_returned_gap_meets_tol(max_iter):
+def test_converged_means_the_returned_gap_meets_tol(max_iter, curved_path):
     from robust_region.io import stance_from_dict
 
     stance = stance_from_dict(BUDGET_STOP)
@@ -398,3 +408,14 @@ def test_converged_means_the_returned_gap_meets_tol(max_iter):
     gap = (region.outer.volume - region.inner.volume) / region.inner.volume
     assert region.converged == (gap <= 0.05)
     assert region.stop_reason == ("tol" if gap <= 0.05 else "max_iter")
+
+
+def test_the_ball_path_is_chosen_by_where_the_ball_binds():
+    """Feet on the ground (the ball caps top and bottom): Algorithm 1 on P
+    (no ball cut); the grasp (the ball binds all round): the cut."""
+    paper = examples.paper_stance()
+    region = robust_polyhedron(paper, acc.lozenge(0.55, paper.gravity))
+    assert "ball" not in region.timings
+    grasp = examples.grasp_stance()
+    region = robust_polyhedron(grasp, acc.lozenge(0.55, grasp.gravity))
+    assert "ball" in region.timings and region.iterations < 50
