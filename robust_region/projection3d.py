@@ -543,7 +543,9 @@ class RecursiveProjection3D:
                         full=full,
                     )
             except GeometryError as exn:
-                logger.warning(
+                # Recovered by the rebuild (counted in ``fallbacks``): not
+                # the user's concern, and dozens per batch as a warning.
+                logger.info(
                     "incremental outer update inconsistent (%s); "
                     "rebuilding from all %d planes",
                     exn,

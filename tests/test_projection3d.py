@@ -367,7 +367,7 @@ def test_inconsistent_incremental_outer_is_rebuilt(monkeypatch, caplog):
         return removed
 
     monkeypatch.setattr(OuterApproximation, "clip", corrupt)
-    with caplog.at_level(logging.WARNING, logger="robust_region.projection3d"):
+    with caplog.at_level(logging.INFO, logger="robust_region.projection3d"):
         for _ in range(5):
             rp.step()
     assert caplog.text.count("rebuilding from all") == 5  # every time
