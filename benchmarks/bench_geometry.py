@@ -53,7 +53,7 @@ from robust_region.projection3d import RecursiveProjection3D
 from robust_region.region import DEFAULT_MAX_ITER_3D, robust_polyhedron
 from robust_region.socp import build_support_problem
 from robust_region.solver import SupportOracle, fast_solver_options
-from robust_region.stance import ComBall, Contact, Stance
+from robust_region.stance import Stance
 
 GM = 0.55  # lozenge amplitude [m/s^2]
 TARGET_RATIO = 2.0  # total / SOCP time at 0.1 % [-]
@@ -208,36 +208,6 @@ def curved_summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def bilateral_stance(rng: np.random.Generator) -> Stance:
-    """A random bilateral grasp bounded by its CoM ball (and a limit).
-
-    Two hands squeeze a vertical bar (0.2-0.5 m ahead, 0.8-1.5 m high,
-    0.06-0.2 m thick, friction 0.5-1), four foot corners on the ground;
-    CoM ball of radius 0.4-0.9 m, force limit of 0.5-2 weights.
-    """
-    x, z = rng.uniform(0.2, 0.5), rng.uniform(0.8, 1.3)
-    w, mu = rng.uniform(0.03, 0.1), rng.uniform(0.5, 1.0)
-    contacts = [
-        Contact((x, s * w, z + dz), (0, -s, 0), mu)
-        for s in (1, -1)
-        for dz in (0.0, 0.2)
-    ]
-    fx = rng.uniform(-0.2, 0.1)
-    contacts += [
-        Contact((fx + dx, dy, 0.0), (0, 0, 1), 0.6)
-        for dx in (0.0, 0.2)
-        for dy in (-0.05, 0.05)
-    ]
-    centre = (rng.uniform(0.0, 0.3), 0.0, rng.uniform(0.6, 1.0))
-    return Stance(
-        40.0,
-        (0, 0, -9.81),
-        contacts,
-        ComBall(centre, rng.uniform(0.4, 0.9)),
-        force_limit=40.0 * 9.81 * rng.uniform(0.5, 2.0),
-    )
-
-
 def random_class(
     make: Callable[[np.random.Generator], Stance], count: int, seed: int
 ) -> dict[str, Any]:
@@ -364,7 +334,7 @@ def main(quick: bool = False) -> dict[str, Any]:
     count = RANDOM_STANCES[1] if quick else RANDOM_STANCES[0]
     classes = {
         "random_stance": random_class(examples.random_stance, count, 13),
-        "bilateral": random_class(bilateral_stance, count, 14),
+        "bilateral": random_class(examples.random_grasp_stance, count, 14),
     }
     result["random_classes"] = classes
     for name, data in classes.items():

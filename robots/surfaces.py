@@ -910,8 +910,16 @@ def planar_surface(
     )
 
 
-def _descendant_joints(model: pin.Model, root: int) -> frozenset[int]:
-    """Joint ``root`` and every joint below it in the kinematic tree."""
+def descendant_joints(model: pin.Model, root: int) -> frozenset[int]:
+    """Joint ``root`` and every joint below it in the kinematic tree.
+
+    Args:
+        model: Pinocchio model.
+        root: Joint index.
+
+    Returns:
+        The joint indices (``root`` included).
+    """
     joints = set()
     for joint in range(1, model.njoints):
         ancestor = joint
@@ -1019,7 +1027,7 @@ def grasp_surface(
         surface_world.rotation[:, [1, 2, 0]], surface_world.translation
     )
     bar = coal.Capsule(float(radius), 2.0 * float(half_length))
-    joints = _descendant_joints(model, model.frames[frame_id].parentJoint)
+    joints = descendant_joints(model, model.frames[frame_id].parentJoint)
     found = []
     for k, geometry_object in enumerate(geometry_model.geometryObjects):
         if geometry_object.parentJoint not in joints:

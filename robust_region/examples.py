@@ -228,6 +228,47 @@ def random_stance(
     )
 
 
+def random_grasp_stance(
+    rng: np.random.Generator,
+    *,
+    mass: float = 40.0,
+    gravity: npt.ArrayLike = PAPER_GRAVITY,
+) -> Stance:
+    """A random bilateral grasp bounded by its CoM ball (and a limit).
+
+    Two hands squeeze a vertical bar (0.2-0.5 m ahead, 0.8-1.5 m high,
+    0.06-0.2 m thick, friction 0.5-1), four foot corners on the ground;
+    CoM ball of radius 0.4-0.9 m, force limit of 0.5-2 weights. The ball
+    binds on most of the region's boundary (see
+    :mod:`robust_region.curved`).
+
+    Args:
+        rng: Random generator (the stance is a function of its state).
+        mass: Robot mass [kg].
+        gravity: Gravity [m/s^2].
+    """
+    x, z = rng.uniform(0.2, 0.5), rng.uniform(0.8, 1.3)
+    w, mu = rng.uniform(0.03, 0.1), rng.uniform(0.5, 1.0)
+    contacts = [
+        Contact((x, s * w, z + dz), (0, -s, 0), mu)
+        for s in (1, -1)
+        for dz in (0.0, 0.2)
+    ]
+    fx = rng.uniform(-0.2, 0.1)
+    contacts += [
+        Contact((fx + dx, dy, 0.0), (0, 0, 1), 0.6)
+        for dx in (0.0, 0.2)
+        for dy in (-0.05, 0.05)
+    ]
+    centre = (rng.uniform(0.0, 0.3), 0.0, rng.uniform(0.6, 1.0))
+    g = np.asarray(gravity, dtype=float)
+    ball = ComBall(centre, rng.uniform(0.4, 0.9))
+    weight = mass * float(np.linalg.norm(g))
+    return Stance(
+        mass, g, contacts, ball, force_limit=weight * rng.uniform(0.5, 2.0)
+    )
+
+
 #: Example files shipped in the package (``robust_region/data/``).
 DATA_FILES: tuple[str, ...] = ("paper_stance.json", "stances.jsonl")
 

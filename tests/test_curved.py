@@ -32,7 +32,7 @@ from robust_region.feasibility import is_in_equilibrium
 from robust_region.polyhedron import polyhedron_from_vertices
 from robust_region.projection3d import RecursiveProjection3D
 from robust_region.region import robust_polyhedron
-from robust_region.stance import ComBall, Contact, Stance
+from robust_region.stance import ComBall
 
 UNIT = Ball.checked((0.0, 0.0, 0.0), 1.0)
 
@@ -218,31 +218,6 @@ def test_clip_to_ball_brackets_the_curved_set():
 # -- robust regions bounded by the CoM ball -----------------------------------
 
 
-def bilateral_stance(rng):
-    """Two hands squeezing a bar at random, feet on the ground, ball."""
-    x, z = rng.uniform(0.2, 0.5), rng.uniform(0.8, 1.3)
-    w, mu = rng.uniform(0.03, 0.1), rng.uniform(0.5, 1.0)
-    contacts = [
-        Contact((x, s * w, z + dz), (0, -s, 0), mu)
-        for s in (1, -1)
-        for dz in (0.0, 0.2)
-    ]
-    fx = rng.uniform(-0.2, 0.1)
-    contacts += [
-        Contact((fx + dx, dy, 0.0), (0, 0, 1), 0.6)
-        for dx in (0.0, 0.2)
-        for dy in (-0.05, 0.05)
-    ]
-    centre = (rng.uniform(0.0, 0.3), 0.0, rng.uniform(0.6, 1.0))
-    return Stance(
-        40.0,
-        (0, 0, -9.81),
-        contacts,
-        ComBall(centre, rng.uniform(0.4, 0.9)),
-        force_limit=40.0 * 9.81 * rng.uniform(0.5, 2.0),
-    )
-
-
 def check_certificates(stance, region, G, rng, count=5, beyond=1.02):
     """Inner vertices robust (one SOCP each), points beyond outer not."""
     V = region.inner.vertices
@@ -284,7 +259,7 @@ def test_ball_bounded_random_stances(kind, seed):
         stance = (
             examples.random_stance(rng)
             if kind == "random"
-            else bilateral_stance(rng)
+            else examples.random_grasp_stance(rng)
         )
         G = acc.lozenge(0.5, stance.gravity)
         try:

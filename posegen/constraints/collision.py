@@ -34,6 +34,7 @@ import pinocchio as pin
 from scipy.spatial import ConvexHull, QhullError
 
 from robots import RobotModel
+from robots.surfaces import descendant_joints
 
 from ..blocks import BuildContext, Rows
 from ..bodies import (
@@ -170,18 +171,6 @@ def initial_planes(
     return np.concatenate(planes)
 
 
-def _descendant_joints(model: pin.Model, root: int) -> set[int]:
-    """Joint ``root`` and every joint below it."""
-    joints = set()
-    for joint in range(1, model.njoints):
-        ancestor = joint
-        while ancestor > 0 and ancestor != root:
-            ancestor = model.parents[ancestor]
-        if ancestor == root:
-            joints.add(joint)
-    return joints
-
-
 def _contact_neighbourhood(
     robot: RobotModel, target: ContactTarget, root: int
 ) -> set[int]:
@@ -199,7 +188,7 @@ def _contact_neighbourhood(
     origin = surface_placement(robot, target.surface, q).translation
     hulls = hull_world_points(robot, q)
     joints = {root}
-    for joint in _descendant_joints(robot.model, root) - {root}:
+    for joint in descendant_joints(robot.model, root) - {root}:
         near = all(
             np.linalg.norm(points - origin, axis=1).max()
             <= CONTACT_NEIGHBOURHOOD
