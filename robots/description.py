@@ -50,6 +50,16 @@ Keys (unknown keys are errors; ``"comment"`` takes any text):
   for the kind), ``descendants`` (bool) and ``region`` ([lower, upper] in
   [m] or null; knees default to the catalog's band below the knee), as
   :class:`~robots.catalog.FaceSpec`.
+* ``grasps`` (optional): bar grasps of the hands, an object with a
+  ``left`` and/or a ``right`` entry, each with a ``frame`` (the hand),
+  ``center`` (a point of the bar axis in the frame [m]), ``axis`` (the
+  bar direction), ``approach`` (from the bar towards the palm, not
+  parallel to ``axis``), ``radius`` (the bar radius [m] > 0) and an
+  optional ``name`` (default ``left_grasp``, ``right_grasp``), as
+  :class:`~robots.catalog.GraspSpec`; the contact points are measured on
+  the hand's hulls at the reference posture
+  (:func:`robots.surfaces.grasp_surface`), and a bar no hull comes near
+  is an error when the robot is loaded.
 * ``standing_joints`` (optional): joint angles [rad] of the reference
   posture ``half_sitting`` when the SRDF has none.
 * ``postures`` (optional): more named postures, each an object of joint
@@ -80,6 +90,7 @@ from .catalog import (
     FACE_DEFAULTS,
     FaceSpec,
     FootSpec,
+    GraspSpec,
     HandSpec,
     RobotDescription,
 )
@@ -109,6 +120,7 @@ _KEYS = {
     "palms",
     "forearms",
     "knees",
+    "grasps",
     "standing_joints",
     "postures",
     "ignore_up_axis",
@@ -127,6 +139,7 @@ _FACE_KEYS = {
     "region",
 }
 _FACE_KINDS = {"palms": "palm", "forearms": "forearm", "knees": "knee"}
+_GRASP_KEYS = {"name", "frame", "center", "axis", "approach", "radius"}
 
 
 class _Parser:
@@ -283,6 +296,44 @@ class _Parser:
             region=None if region is None else (region[0], region[1]),
         )
 
+    def grasp(self, value: Any, key: str, side: str) -> GraspSpec:
+        """A bar grasp entry: a bar axis and radius in a hand frame."""
+        value = self.object(
+            value,
+            key,
+            _GRASP_KEYS,
+            ("frame", "center", "axis", "approach", "radius"),
+        )
+        center = self.numbers(value["center"], f"{key}.center", 3)
+        axis = self.numbers(value["axis"], f"{key}.axis", 3)
+        approach = self.numbers(value["approach"], f"{key}.approach", 3)
+        for field, vector in (("axis", axis), ("approach", approach)):
+            if math.hypot(*vector) < 1e-12:
+                raise self.error(
+                    f"{key}.{field}", value[field], "a non-zero direction"
+                )
+        unit_axis = [a / math.hypot(*axis) for a in axis]
+        along = sum(a * b for a, b in zip(unit_axis, approach, strict=True))
+        if (
+            math.hypot(*approach) ** 2 - along**2
+            < 1e-12 * math.hypot(*approach) ** 2
+        ):
+            raise self.error(
+                f"{key}.approach",
+                value["approach"],
+                f"a direction not parallel to axis {list(axis)}",
+            )
+        return GraspSpec(
+            name=self.string(
+                value.get("name", f"{side}_grasp"), f"{key}.name"
+            ),
+            frame=self.string(value["frame"], f"{key}.frame"),
+            center=_vector3(center),
+            axis=_vector3(axis),
+            approach=_vector3(approach),
+            radius=self.number(value["radius"], f"{key}.radius", True),
+        )
+
 
 def _join(key: str, name: str) -> str:
     """Dotted key path."""
@@ -377,6 +428,14 @@ def parse_robot_description(
                 _SIDES, parser.pair(document[group], group), strict=True
             )
         )
+    grasps: tuple[GraspSpec, ...] = ()
+    if "grasps" in document:
+        grasps = tuple(
+            parser.grasp(entry, f"grasps.{side}", side)
+            for side, entry in zip(
+                _SIDES, parser.pair(document["grasps"], "grasps"), strict=True
+            )
+        )
     standing = parser.joints(
         document.get("standing_joints", {}), "standing_joints"
     )
@@ -414,6 +473,7 @@ def parse_robot_description(
         palms=faces["palms"],
         forearms=faces["forearms"],
         knees=faces["knees"],
+        grasps=grasps,
         standing_joints=standing,
         postures=MappingProxyType(postures),
         package_dirs=directories,

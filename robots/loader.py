@@ -84,6 +84,7 @@ from .description import (
 )
 from .exceptions import (
     InvalidRobotDescriptionError,
+    InvalidSurfaceError,
     PostureAdjustmentError,
     RobotDataNotFoundError,
     UnknownFrameError,
@@ -851,10 +852,6 @@ def _build(description: RobotDescription, files: RobotFiles) -> RobotModel:
         surfaces[foot.name] = foot_surface(
             model, collision_model, foot.name, foot.frame
         )
-    for hand in description.hands:
-        surfaces[hand.name] = hand_surface(
-            model, visual_model, hand.name, hand.frame, hand.distal_axis
-        )
     feet = (
         surfaces[description.feet[0].name],
         surfaces[description.feet[1].name],
@@ -898,6 +895,16 @@ def _build(description: RobotDescription, files: RobotFiles) -> RobotModel:
         )
         postures[posture_name] = _read_only(q_flat)
 
+    for hand in description.hands:
+        surfaces[hand.name] = hand_surface(
+            model,
+            visual_model,
+            hand.name,
+            hand.frame,
+            hand.distal_axis,
+            collision_model=collision_model,
+            q=postures[REFERENCE_POSTURE],
+        )
     for face in description.faces:
         surfaces[face.name] = planar_surface(
             model,
@@ -913,18 +920,31 @@ def _build(description: RobotDescription, files: RobotFiles) -> RobotModel:
             fallback_model=visual_model,
         )
 
+    grasp_keys = {
+        id(spec): key
+        for key, spec in description.keyed_specs()
+        if key.startswith("grasps.")
+    }
     for grasp in description.grasps:
-        surfaces[grasp.name] = grasp_surface(
-            model,
-            collision_model,
-            grasp.name,
-            grasp.frame,
-            grasp.center,
-            grasp.axis,
-            grasp.approach,
-            grasp.radius,
-            q=postures[REFERENCE_POSTURE],
-        )
+        try:
+            surfaces[grasp.name] = grasp_surface(
+                model,
+                collision_model,
+                grasp.name,
+                grasp.frame,
+                grasp.center,
+                grasp.axis,
+                grasp.approach,
+                grasp.radius,
+                q=postures[REFERENCE_POSTURE],
+            )
+        except InvalidSurfaceError as exn:
+            raise InvalidRobotDescriptionError(
+                f"{grasp_keys[id(grasp)]}.{exn.field}",
+                exn.value,
+                f"{exn.expected}, at posture {REFERENCE_POSTURE}",
+                description.source,
+            ) from exn
 
     hulls = tuple(hull_geometry(g) for g in collision_model.geometryObjects)
     pairs_srdf = srdf_path

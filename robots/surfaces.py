@@ -16,12 +16,16 @@ Feet (kind ``"surface"``, 4 points):
     plane.
 
 Hands (kind ``"point"``, 1 point):
-    The contact point is the tip of the rigid hand along its distal axis
-    (wrist to fingers): the farthest vertex, along that axis, of the visual
-    geometry attached to the hand frame's parent joint, projected onto the
-    axis through the frame origin. The visual geometry is used because
-    some hands (g1's rubber hand) have no collision geometry. The surface
-    normal (z axis) is minus the distal axis, pointing back into the arm.
+    The contact point is the tip of the hand along its distal axis (wrist
+    to fingers): the farthest vertex, along that axis, of the visual
+    geometry attached to the hand frame's parent joint and, at the
+    reference configuration, of the collision hulls of that joint and of
+    the joints below it (the fingers), projected onto the axis through the
+    frame origin. So when the hand pushes along its distal axis on a table,
+    no finger is below the contact point's plane. The visual geometry is
+    used because some hands (g1's rubber hand) have no collision geometry.
+    The surface normal (z axis) is minus the distal axis, pointing back
+    into the arm.
 
 Planar faces (kind ``"surface"``, 4 points): palms, forearms, knees.
     :func:`planar_surface` builds a face of a link from the direction the
@@ -411,16 +415,28 @@ def hand_surface(
     name: str,
     frame: str,
     distal_axis: Sequence[float],
+    *,
+    collision_model: pin.GeometryModel | None = None,
+    q: npt.ArrayLike | None = None,
 ) -> ContactSurface:
-    """Build a hand contact point at the tip of the rigid hand.
+    r"""Build a hand contact point at the tip of the hand and its fingers.
+
+    With :math:`a` the distal axis, the point is :math:`\rho a` with
+    :math:`\rho = \max_v a \cdot v` over the vertices :math:`v` (in
+    ``frame``) of the measured geometry.
 
     Args:
         model: Pinocchio model.
-        geometry_model: Geometry model used to measure the hand (the visual
-            model, see the module docstring).
+        geometry_model: Geometry model used to measure the rigid hand (the
+            visual model, see the module docstring).
         name: Surface name, e.g. ``"left_hand"``.
         frame: Frame the contact is attached to.
         distal_axis: Signed axis of ``frame`` from the wrist to the fingers.
+        collision_model: Collision model whose hulls on the hand's joint
+            and the joints below it (fingers) are measured too, placed at
+            ``q``; None measures the rigid hand only.
+        q: Configuration (size ``model.nq``) placing the fingers; defaults
+            to the neutral configuration.
 
     Returns:
         A ``"point"`` contact whose single point is the surface frame origin,
@@ -444,6 +460,11 @@ def hand_surface(
             _extent_vertices(geometry_object),
         )
         reach = max(reach, float((vertices @ axis).max()))
+    if collision_model is not None:
+        reach = max(
+            reach,
+            _subtree_reach(model, collision_model, frame_id, axis, q),
+        )
     offset = pin.SE3(rotation, reach * axis)
     return ContactSurface(
         name=name,
@@ -452,6 +473,60 @@ def hand_surface(
         points=np.zeros((1, 3)),
         kind="point",
     )
+
+
+def _placed(
+    model: pin.Model,
+    geometry_model: pin.GeometryModel,
+    q: npt.ArrayLike | None,
+) -> tuple[pin.Data, pin.GeometryData]:
+    """Frame and geometry placements at ``q`` (None: neutral)."""
+    configuration = (
+        pin.neutral(model) if q is None else np.asarray(q, dtype=float)
+    )
+    data = model.createData()
+    geometry_data = pin.GeometryData(geometry_model)
+    pin.updateGeometryPlacements(
+        model, data, geometry_model, geometry_data, configuration
+    )
+    pin.updateFramePlacements(model, data)
+    return data, geometry_data
+
+
+def _subtree_reach(
+    model: pin.Model,
+    collision_model: pin.GeometryModel,
+    frame_id: int,
+    axis: np.ndarray,
+    q: npt.ArrayLike | None,
+) -> float:
+    r"""Farthest extent [m] of a joint's subtree hulls along a frame axis.
+
+    Args:
+        model: Pinocchio model.
+        collision_model: Collision model matching ``model``.
+        frame_id: Frame whose parent joint roots the subtree.
+        axis: Unit direction in that frame.
+        q: Configuration (size ``model.nq``); None for the neutral one.
+
+    Returns:
+        :math:`\max a \cdot v` over the hull vertices in the frame, or
+        0 when the subtree has no collision geometry.
+    """
+    data, geometry_data = _placed(model, collision_model, q)
+    frame_inverse = data.oMf[frame_id].inverse()
+    joints = descendant_joints(model, model.frames[frame_id].parentJoint)
+    reach = 0.0
+    for k, geometry_object in enumerate(collision_model.geometryObjects):
+        if geometry_object.parentJoint not in joints:
+            continue
+        local = frame_inverse * geometry_data.oMg[k]
+        vertices = (
+            _extent_vertices(geometry_object) @ local.rotation.T
+            + local.translation
+        )
+        reach = max(reach, float((vertices @ axis).max()))
+    return reach
 
 
 def _unit_vector(
@@ -1012,15 +1087,7 @@ def grasp_surface(
             name, "center", np.ravel(center_array).tolist(), "3 numbers [m]"
         )
     offset = pin.SE3(rotation, center_array)
-    configuration = (
-        pin.neutral(model) if q is None else np.asarray(q, dtype=float)
-    )
-    data = model.createData()
-    geometry_data = pin.GeometryData(geometry_model)
-    pin.updateGeometryPlacements(
-        model, data, geometry_model, geometry_data, configuration
-    )
-    pin.updateFramePlacements(model, data)
+    data, geometry_data = _placed(model, geometry_model, q)
     surface_world = data.oMf[frame_id] * offset
     # coal's capsule runs along its z: the surface x axis.
     bar_placement = pin.SE3(

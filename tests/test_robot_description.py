@@ -37,6 +37,7 @@ from robots import (
     shipped_descriptions,
     surface_placement,
 )
+from robots.catalog import get_description
 from robots.collision import hull_vertices
 from robots.loader import resolve_files, robots_directory
 from robots.polytopes import polytope_cache_key
@@ -48,6 +49,16 @@ ICUB_URDF = ICUB_DIR / "robots" / "icub_reduced.urdf"
 FEET = ("left_foot", "right_foot")
 HANDS = ("left_hand", "right_hand")
 TOLERANCE = 1e-6  # [m], [rad]
+
+
+#: A syntactically valid grasp entry (iCub's hand has no bar-sized grip).
+ICUB_GRASP = {
+    "frame": "l_hand",
+    "center": [0.05, 0.0, 0.0],
+    "axis": [1, 0, 0],
+    "approach": [0, 0, 1],
+    "radius": 0.02,
+}
 
 
 @pytest.fixture(scope="module")
@@ -321,6 +332,46 @@ def _change(**changes) -> dict:
             {"knees__right__name": "left_knee"},
             "knees.right.name",
             ["'left_knee'", "knees.left"],
+        ),
+        (
+            {"grasps": {"left": ICUB_GRASP}},
+            "grasps.right",
+            ["missing"],
+        ),
+        (
+            {
+                "grasps": {
+                    "left": ICUB_GRASP,
+                    "right": ICUB_GRASP | {"radius": 0},
+                }
+            },
+            "grasps.right.radius",
+            ["0", "> 0"],
+        ),
+        (
+            {
+                "grasps": {
+                    "left": ICUB_GRASP | {"axis": [0, 0, 0]},
+                    "right": {},
+                }
+            },
+            "grasps.left.axis",
+            ["[0, 0, 0]", "non-zero"],
+        ),
+        (
+            {
+                "grasps": {
+                    "left": ICUB_GRASP | {"approach": [-2, 0, 0]},
+                    "right": ICUB_GRASP,
+                }
+            },
+            "grasps.left.approach",
+            ["[-2, 0, 0]", "not parallel"],
+        ),
+        (
+            {"grasps": {"left": ICUB_GRASP | {"grip": 1}, "right": {}}},
+            "grasps.left.grip",
+            ["no such key", "'radius'"],
         ),
         (
             {"standing_joints__l_knee": True},
@@ -655,3 +706,77 @@ def test_description_in_code_with_absolute_paths():
         resolve_files(relative)
     assert info.value.key == "package_dirs[0]"
     assert "absolute directory" in str(info.value)
+
+
+def _talos_document(grasps: dict) -> dict:
+    """talos as a description file (feet, point hands and grasps only)."""
+    catalog = get_description("talos")
+    share = "package://example-robot-data/robots/"
+    return {
+        "name": "talos_file",
+        "urdf": share + catalog.urdf,
+        "srdf": share + catalog.srdf,
+        "feet": {
+            side: {"name": spec.name, "frame": spec.frame}
+            for side, spec in zip(("left", "right"), catalog.feet)
+        },
+        "hands": {
+            side: {
+                "name": spec.name,
+                "frame": spec.frame,
+                "distal_axis": list(spec.distal_axis),
+            }
+            for side, spec in zip(("left", "right"), catalog.hands)
+        },
+        "grasps": grasps,
+    }
+
+
+def _catalog_grasps() -> dict:
+    return {
+        side: {
+            "frame": spec.frame,
+            "center": list(spec.center),
+            "axis": list(spec.axis),
+            "approach": list(spec.approach),
+            "radius": spec.radius,
+        }
+        for side, spec in zip(
+            ("left", "right"), get_description("talos").grasps
+        )
+    }
+
+
+def test_description_file_declares_grasps(tmp_path):
+    """talos's catalog grasps, written in a description file, give the
+    catalog's grasp surfaces: the same contact points and normals, each
+    point on the bar (radius from its axis) where a gripper hull touches
+    it at the reference posture (coal, on the hulls)."""
+    path = _write(tmp_path / "talos.json", _talos_document(_catalog_grasps()))
+    robot = load_robot(path)
+    catalog = load_robot("talos")
+    for name in ("left_grasp", "right_grasp"):
+        surface, expected = robot.surface(name), catalog.surface(name)
+        assert surface.kind == "grasp" and surface.frame == expected.frame
+        np.testing.assert_allclose(surface.points, expected.points, atol=1e-9)
+        np.testing.assert_allclose(
+            surface.normals, expected.normals, atol=1e-9
+        )
+        radius = get_description("talos").grasps[0].radius
+        assert np.linalg.norm(surface.points[:, 1:], axis=1) == pytest.approx(
+            radius, abs=1e-9
+        )
+        assert len(surface.points) >= 2
+
+
+def test_description_grasp_no_hull_touches(tmp_path):
+    """A bar far from the gripper is a description error naming the key,
+    raised when the robot is loaded."""
+    grasps = _catalog_grasps()
+    grasps["right"]["center"] = [0.0, 0.0, -0.5]
+    path = _write(tmp_path / "talos.json", _talos_document(grasps))
+    with pytest.raises(InvalidRobotDescriptionError) as info:
+        load_robot(path)
+    assert info.value.key == "grasps.right.radius"
+    message = str(info.value)
+    assert str(path) in message and "at least 2 hulls" in message
