@@ -95,8 +95,10 @@ from .constraints.collision import (
     PLANE_RELAX_MIN,
     RELAXED_BAND,
     RELAXED_SLACK,
+    TouchPair,
     environment_candidates,
     initial_planes,
+    touch_pairs,
 )
 from .constraints.friction import DEFAULT_CONE_SIDES
 from .contacts import (
@@ -929,6 +931,18 @@ class PostureProblem:
                     env.names if hasattr(env, "names") else env,
                     "the contacts' supporting obstacles changed",
                 )
+            touches = touch_pairs(self.robot, new_targets, env, self.bodies)
+            if _touch_structure(touches) != _touch_structure(block.touches):
+                before = [
+                    (t.contact, t.obstacle, t.face) for t in block.touches
+                ]
+                raise StructureMismatchError(
+                    "environment",
+                    [(t.contact, t.obstacle, t.face) for t in touches],
+                    f"the same support faces under the contacts as {before} "
+                    "(contact, obstacle, face): a contact moved to another "
+                    "face or obstacle",
+                )
         p_value = _parameter_vector(self.parameter_keys, data)
         problem = replace(
             self,
@@ -962,6 +976,17 @@ class PostureProblem:
         )
         object.__setattr__(adopted, "_functions", self._functions)
         return adopted
+
+
+def _touch_structure(
+    touches: Sequence[TouchPair],
+) -> tuple[tuple[int, int, int | None, int], ...]:
+    """What the touch rows' structure depends on.
+
+    Returns:
+        ``(joint, obstacle, face, target)`` per pair.
+    """
+    return tuple((t.joint, t.obstacle, t.face, t.target) for t in touches)
 
 
 def _parameter_vector(

@@ -15,6 +15,7 @@ in both models (collision and the fallback visual), and a g1 palm lies
 flat on a table at 0.8 m.
 """
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -25,6 +26,7 @@ import pytest
 from posegen import (
     ContactTarget,
     InvalidInputError,
+    StructureMismatchError,
     parse_scenario,
     solve_posture,
 )
@@ -42,7 +44,11 @@ from posegen.kinematics import symbolic_kinematics
 from posegen.meshes import geometry_obstacle_distances, hull_world_points
 from posegen.verify import verify_posture
 from robots import load_robot, surface_placement
-from robots.surfaces import _extent_vertices, planar_surface
+from robots.surfaces import (
+    _extent_vertices,
+    descendant_joints,
+    planar_surface,
+)
 
 FLOOR = {
     "type": "plane",
@@ -130,36 +136,96 @@ def test_bar_touches_share_one_plane_per_hand_from_the_tangent_plane():
     assert len(labels) == 4  # the two ends of the bar, per hand
 
 
-def test_point_contact_touching_is_feasible_at_the_reference(talos):
+@pytest.mark.parametrize("robot_name", ["talos", "romeo", "g1"])
+def test_point_contact_touching_is_feasible_at_the_reference(robot_name):
     """The point of a catalog point hand lies on the plane supporting its
-    hand's hulls along the surface normal: with the surface frame on a
-    table top, no hull of the hand is below it (coal, independent of the
-    polytopes), so touching with the allowance is feasible."""
+    hand's hulls, fingers included, along the surface normal: with the
+    surface frame on a table top, no hull of the hand or of a finger is
+    below it (hull vertices placed by Pinocchio, independent of the
+    polytopes), so touching with the allowance is feasible. romeo's
+    fingers used to reach 11.8 mm past its point, and a point hand on a
+    table was infeasible."""
+    robot = load_robot(robot_name)
+    model = robot.model
     for name in ("left_hand", "right_hand"):
-        surface = talos.surface(name)
-        q = talos.reference_posture()
-        placement = surface_placement(talos, surface, q)
+        surface = robot.surface(name)
+        q = robot.reference_posture()
+        placement = surface_placement(robot, surface, q)
         # Put the hand's point on a table top, surface z axis up.
         frame_up = pin.SE3(np.eye(3), np.array([0.5, 0.0, 0.8]))
         shift = frame_up * placement.inverse()
         table = HalfSpace("table", [0, 0, 0.8], [0, 0, 1])
-        model = talos.model
         hand_joint = model.frames[model.getFrameId(surface.frame)].parentJoint
+        hand_joints = descendant_joints(model, hand_joint)
         lowest = np.inf
-        for joint, points in hull_world_points(talos, q):
-            if joint != hand_joint:
+        for joint, points in hull_world_points(robot, q):
+            if joint not in hand_joints:
                 continue
             world = points @ shift.rotation.T + shift.translation
             lowest = min(lowest, float(table.signed_distance(world).min()))
-        assert -1e-9 <= lowest <= 1e-6, (name, lowest)
+        assert lowest >= -1e-9, (name, lowest)
+        if robot_name == "g1":
+            # The rubber hand has no collision hull: its visual mesh sets
+            # the point, 0.13 m past the wrist's hull.
+            assert lowest > 0.1
+            continue
+        assert lowest <= 1e-6, (name, lowest)
         target = ContactTarget(surface, frame_up, 0.6)
         (pair, *_) = touch_pairs(
-            talos,
+            robot,
             [target],
             Environment((table,)),
-            body_set(talos, "polytopes"),
+            body_set(robot, "polytopes"),
         )
         assert pair.allowance == pytest.approx(TOUCH_ALLOWANCE, abs=1e-9)
+
+
+@pytest.mark.parametrize("height", [0.6, 1.0])
+@pytest.mark.parametrize("robust", [False, True], ids=["static", "robust"])
+def test_romeo_point_hand_on_a_table_solves_and_verifies(height, robust):
+    """romeo, feet on the floor and a point hand on a table 0.6 or 1.0 m
+    high: used to end Infeasible_Problem_Detected (its fingers reached
+    past the hand point). Verified on the meshes by coal and by a
+    separate SOCP; no finger hull vertex is below the table top."""
+    document = {
+        "name": f"romeo_point_hand_table_{height}",
+        "robot": "romeo",
+        "collisions": True,
+        "robust": {"lozenge": 1.0},
+        "contacts": [
+            *FEET,
+            {
+                "surface": "right_hand",
+                "position": [0.35, -0.25, height],
+                "friction": 0.6,
+            },
+        ],
+        "environment": [
+            FLOOR,
+            {
+                "type": "box",
+                "name": "table",
+                "center": [0.5, -0.25, height / 2],
+                "size": [0.5, 0.6, height],
+            },
+        ],
+    }
+    solution = solve_posture(parse_scenario(document).build(robust=robust))
+    report = verify_posture(solution)
+    assert report.ok, report.summary()
+    assert report["environment penetration"].value <= PENETRATION_BOUND
+    robot = solution.problem.robot
+    model = robot.model
+    frame = robot.surface("right_hand").frame
+    hand_joints = descendant_joints(
+        model, model.frames[model.getFrameId(frame)].parentJoint
+    )
+    heights = [
+        points[:, 2].min()
+        for joint, points in hull_world_points(robot, solution.q)
+        if joint in hand_joints
+    ]
+    assert min(heights) >= height - PENETRATION_BOUND
 
 
 def test_fixed_contacts_get_no_touch_rows_and_capsules_none(talos):
@@ -398,3 +464,54 @@ def test_g1_palm_flat_on_a_table(robust):
     assert report.ok, report.summary()
     assert report["contact orientation"].value <= 1e-4
     assert _deepest(solution, "table") <= 1e-4
+
+
+def test_with_parameters_detects_a_contact_moved_to_another_face():
+    """A point hand on a table's top face: moving it along the top keeps
+    the NLP (same touch rows); moving it onto the table's front face
+    changes the face its touch rows keep the fingers above, which needs
+    another NLP: a named error, not stale rows."""
+    document = {
+        "name": "hand_on_table",
+        "robot": "talos",
+        "contacts": [
+            *FEET,
+            {
+                "surface": "right_hand",
+                "position": [0.45, -0.25, 0.75],
+                "friction": 0.6,
+            },
+        ],
+        "environment": [
+            FLOOR,
+            {
+                "type": "box",
+                "name": "table",
+                "center": [0.6, -0.25, 0.375],
+                "size": [0.3, 0.6, 0.75],
+            },
+        ],
+    }
+    problem = parse_scenario(document).build(robust=False)
+    *feet, hand = problem.targets
+    along = dataclasses.replace(
+        hand,
+        placement=pin.SE3(
+            hand.placement.rotation,
+            hand.placement.translation + np.array([0.05, 0.0, 0.0]),
+        ),
+    )
+    moved = problem.with_parameters(targets=[*feet, along])
+    assert moved._functions is problem._functions
+    # The front face x = 0.45 m, its normal -x: the surface z axis
+    # (into the hand) along -x.
+    front = dataclasses.replace(
+        hand,
+        placement=pin.SE3(
+            pin.rpy.rpyToMatrix(0.0, -np.pi / 2, 0.0),
+            np.array([0.45, -0.25, 0.5]),
+        ),
+    )
+    assert front.normal == pytest.approx([-1.0, 0.0, 0.0], abs=1e-12)
+    with pytest.raises(StructureMismatchError, match="another face"):
+        problem.with_parameters(targets=[*feet, front])

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import logging
 import math
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -171,21 +172,35 @@ def initial_planes(
     return np.concatenate(planes)
 
 
+#: Per robot, the contact neighbourhood of each surface (it depends on
+#: the robot's reference posture and the surface only, not on where the
+#: contact is): ``with_parameters`` checks the touch rows at each move.
+_NEIGHBOURHOODS: weakref.WeakKeyDictionary[
+    RobotModel, dict[tuple[str, bytes], frozenset[int]]
+] = weakref.WeakKeyDictionary()
+
+
 def _contact_neighbourhood(
     robot: RobotModel, target: ContactTarget, root: int
-) -> set[int]:
+) -> frozenset[int]:
     """The contact link's joint and the nearby joints below it.
 
     A joint below ``root`` is included when every hull vertex of its
     collision geometry, at the reference posture, lies within
     :data:`CONTACT_NEIGHBOURHOOD` of the contact surface's origin.
+    Cached per robot and surface.
     """
     from robots import surface_placement
 
     from ..meshes import hull_world_points
 
+    surface = target.surface
+    key = (surface.frame, surface.offset.homogeneous.tobytes())
+    cache = _NEIGHBOURHOODS.setdefault(robot, {})
+    if key in cache:
+        return cache[key]
     q = robot.reference_posture()
-    origin = surface_placement(robot, target.surface, q).translation
+    origin = surface_placement(robot, surface, q).translation
     hulls = hull_world_points(robot, q)
     joints = {root}
     for joint in descendant_joints(robot.model, root) - {root}:
@@ -197,7 +212,8 @@ def _contact_neighbourhood(
         )
         if near:
             joints.add(joint)
-    return joints
+    cache[key] = frozenset(joints)
+    return cache[key]
 
 
 def environment_candidates(
