@@ -19,11 +19,14 @@ groups an elastic re-solve had to relax.
 
 from __future__ import annotations
 
+import ctypes
 import logging
 import math
+import os
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -171,6 +174,58 @@ class PostureSolution:
 #: :attr:`PostureSolution.setup_time_s`).
 _SETUP_CLOCK: list[float] = [0.0]
 
+#: Threads of the OpenBLAS that CasADi's IPOPT plugin (its MUMPS) uses.
+#: Its default, one per core, spins threads on the small dense fronts of
+#: these NLPs. A warm talos step (``with_parameters`` and a warm solve,
+#: the hand moved by up to 5 cm; 2 cores, one process, alternating the
+#: setting): with 2 threads 301 ms wall and 527 ms CPU, with 1 thread
+#: 303 ms and 317 ms; with the other core busy, 422 ms against 298 ms.
+#: Applied when IPOPT is first loaded, unless ``OPENBLAS_NUM_THREADS`` or
+#: ``OMP_NUM_THREADS`` is set, which is then left to OpenBLAS; None
+#: leaves the default.
+IPOPT_BLAS_THREADS: int | None = 1
+
+#: Library files of CasADi's bundled OpenBLAS, by platform.
+_CASADI_OPENBLAS = (
+    "libcasadi-tp-openblas.so.0",
+    "libcasadi-tp-openblas.0.dylib",
+    "libcasadi-tp-openblas.dll",
+)
+
+_BLAS_LIMITED: list[bool] = [False]
+
+
+def _limit_ipopt_blas_threads() -> None:
+    """Apply :data:`IPOPT_BLAS_THREADS` to CasADi's OpenBLAS, once.
+
+    Called after an ``nlpsol`` is created, so that the IPOPT plugin, and
+    the OpenBLAS it links, are loaded. A missing library or symbol (a
+    CasADi built otherwise) is logged and skipped.
+    """
+    if _BLAS_LIMITED[0]:
+        return
+    _BLAS_LIMITED[0] = True
+    threads = IPOPT_BLAS_THREADS
+    if threads is None or any(
+        os.environ.get(name)
+        for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
+    ):
+        return
+    directory = Path(ca.__file__).parent
+    for name in _CASADI_OPENBLAS:
+        path = directory / name
+        if not path.exists():
+            continue
+        try:
+            library = ctypes.CDLL(str(path))
+            library.openblas_set_num_threads(int(threads))
+        except (OSError, AttributeError) as exn:
+            logger.debug("CasADi's OpenBLAS threads not set: %s", exn)
+            return
+        logger.debug("CasADi's OpenBLAS (%s): %d thread(s)", name, threads)
+        return
+    logger.debug("CasADi's OpenBLAS not found in %s", directory)
+
 
 def _ipopt(
     name: str, nlp: dict[str, ca.SX], options: Mapping[str, Any]
@@ -183,6 +238,7 @@ def _ipopt(
         nlp,
         {"ipopt": dict(options), "print_time": False, "error_on_fail": False},
     )
+    _limit_ipopt_blas_threads()
     _SETUP_CLOCK[0] += time.perf_counter() - start
     return solver
 

@@ -278,3 +278,43 @@ def test_failure_carries_problem_and_last_iterate():
     assert error.x.shape == (error.problem.nx,)
     group, value, _ = error.details[0]
     assert error.problem.violations(error.x)[group] == pytest.approx(value)
+
+
+def _casadi_openblas():
+    import ctypes
+
+    import casadi
+
+    path = Path(casadi.__file__).parent / "libcasadi-tp-openblas.so.0"
+    if not path.exists():
+        pytest.skip(f"no {path.name}: CasADi built without its OpenBLAS")
+    return ctypes.CDLL(str(path))
+
+
+def test_ipopt_blas_threads_limited_unless_the_user_chose(monkeypatch):
+    """CasADi's bundled OpenBLAS (IPOPT's MUMPS) runs on one thread once
+    IPOPT is loaded, read back from OpenBLAS itself; a thread count the
+    user set in the environment is left alone."""
+    import casadi as ca
+
+    from posegen import solve as solve_module
+
+    x = ca.SX.sym("x")
+    solve_module._ipopt(
+        "probe", {"x": x, "f": (x - 1) ** 2}, {"print_level": 0, "sb": "yes"}
+    )
+    library = _casadi_openblas()
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+        monkeypatch.delenv(name, raising=False)
+    library.openblas_set_num_threads(2)
+    if library.openblas_get_num_threads() != 2:
+        pytest.skip("OpenBLAS caps its threads at the one core here")
+    monkeypatch.setattr(solve_module, "_BLAS_LIMITED", [False])
+    solve_module._limit_ipopt_blas_threads()
+    assert library.openblas_get_num_threads() == 1
+    library.openblas_set_num_threads(2)
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
+    monkeypatch.setattr(solve_module, "_BLAS_LIMITED", [False])
+    solve_module._limit_ipopt_blas_threads()
+    assert library.openblas_get_num_threads() == 2
+    library.openblas_set_num_threads(1)
