@@ -33,8 +33,13 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check robust_region posegen robots tests benchmarks examples
 	$(BIN)/mypy
 
+# The paper's experiments (about 15 minutes); `bench` adds the
+# engineering benchmarks (about 20 minutes more).
 paper: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/run_all.py --all
 
 # A wheel in dist/ (setuptools' build/ folder is removed after).
 wheel: $(STAMP)

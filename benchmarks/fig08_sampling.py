@@ -26,6 +26,12 @@ objects is very small" and that it "increases as the residual radius
 increases". Both statements are checked on our numbers and the report's
 sentences are worded from them.
 
+The full run computes the entries on :data:`WORKERS` processes (one per
+core of the 2-core machine of ``make paper``), each entry with its own
+random stream (:data:`SEED` and the entry's index), so the numbers do
+not depend on the order the processes finish in; quick mode runs in this
+process.
+
 Writes fig08_sampling.png and fig08_sampling.json. Run:
 ``.venv/bin/python benchmarks/fig08_sampling.py [--quick]``.
 """
@@ -33,7 +39,9 @@ Writes fig08_sampling.png and fig08_sampling.json. Run:
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import time
+from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 import matplotlib.pyplot as plt
@@ -55,6 +63,8 @@ SIZES = {  # (number of radii, samples per polyhedron)
 ABLATION_RADIUS = 1.5  # [m/s^2]
 ABLATION_SAMPLES = (1_000, 10_000, 100_000)
 SEED = 20180201
+#: Worker processes of the full run (quick mode: 0, this process).
+WORKERS = 2
 
 
 def _entry(
@@ -92,6 +102,56 @@ def _entry(
         "region_time_s": region.time_s,
         "sampling_time_s": result.time_s,
     }
+
+
+def _entry_task(
+    index: int, k: int, r: float, n_samples: int, circumscribed: bool
+) -> dict[str, Any]:
+    """One entry on the paper's stance, from its own random stream."""
+    rng = np.random.default_rng([SEED, index])
+    return _entry(
+        paper_stance(), k, r, n_samples, rng, circumscribed=circumscribed
+    )
+
+
+def _run_entries(
+    tasks: list[tuple[int, float, int, bool]], workers: int
+) -> list[dict[str, Any]]:
+    """The entries of ``(k, r, n_samples, circumscribed)`` tasks, in order.
+
+    Args:
+        tasks: One tuple per entry.
+        workers: Processes (spawned: the caller may hold threads); 0
+            computes in this process.
+
+    Returns:
+        The entries, in the order of ``tasks``.
+    """
+
+    def report(entry: dict[str, Any]) -> None:
+        print(
+            f"|G| = {entry['vertices']:2d}  r = {entry['radius']:4.2f}  "
+            f"n = {entry['n_samples']:6d}  δ = {entry['delta']:.4f}  "
+            f"robust {entry['n_robust']}  ({entry['test_socps']} SOCPs, "
+            f"{entry['sampling_time_s']:.1f} s)",
+            flush=True,
+        )
+
+    arguments = [(i, *task) for i, task in enumerate(tasks)]
+    if workers == 0:
+        entries = []
+        for args in arguments:
+            entries.append(_entry_task(*args))
+            report(entries[-1])
+        return entries
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(workers, mp_context=context) as pool:
+        futures = [pool.submit(_entry_task, *args) for args in arguments]
+        entries = []
+        for future in futures:
+            entries.append(future.result())
+            report(entries[-1])
+    return entries
 
 
 def _trends(entries: list[dict[str, Any]]) -> dict[str, Any]:
@@ -150,39 +210,20 @@ def main(quick: bool = False) -> dict[str, Any]:
     mode = "quick" if quick else "paper"
     n_radii, n_samples = SIZES[mode]
     radii = np.linspace(*RADII, n_radii)
-    stance = paper_stance()
-    rng = np.random.default_rng(SEED)
     start = time.perf_counter()
-    entries = []
-    for k in VERTEX_COUNTS:
-        for r in radii:
-            entry = _entry(stance, k, float(r), n_samples, rng)
-            entries.append(entry)
-            print(
-                f"|G| = {k:2d}  r = {r:4.2f}  δ = {entry['delta']:.4f}  "
-                f"robust {entry['n_robust']}/{entry['n_samples']}  "
-                f"({entry['test_socps']} SOCPs, "
-                f"{entry['sampling_time_s']:.1f} s)",
-                flush=True,
-            )
+    workers = 0 if quick else WORKERS
+    sweep = [
+        (k, float(r), n_samples, False) for k in VERTEX_COUNTS for r in radii
+    ]
+    entries = _run_entries(sweep, workers)
     sweep_s = time.perf_counter() - start
     counts = ABLATION_SAMPLES[:2] if quick else ABLATION_SAMPLES
-    ablation = [
-        _entry(stance, k, ABLATION_RADIUS, n, rng)
+    ablation_tasks = [
+        (k, ABLATION_RADIUS, n, False)
         for k in (4, TEST_VERTICES)
         for n in counts
-    ]
-    ablation += [
-        _entry(
-            stance,
-            k,
-            ABLATION_RADIUS,
-            counts[-1],
-            rng,
-            circumscribed=True,
-        )
-        for k in (4, TEST_VERTICES)
-    ]
+    ] + [(k, ABLATION_RADIUS, counts[-1], True) for k in (4, TEST_VERTICES)]
+    ablation = _run_entries(ablation_tasks, workers)
     elapsed = time.perf_counter() - start
     _plot(entries, n_samples)
     trends = _trends(entries)
@@ -250,6 +291,7 @@ def main(quick: bool = False) -> dict[str, Any]:
         "radius r around gravity (regular tetrahedron for 4, Fibonacci "
         "lattice otherwise)",
         "seed": SEED,
+        "workers": workers,
         "time_s": elapsed,
         "sweep_time_s": sweep_s,
         "trends": trends,
