@@ -22,6 +22,7 @@ from common import print_rows, quick_flag, row, save_figure, write_json
 from robust_region import accelerations as acc
 from robust_region.examples import paper_stance
 from robust_region.region import (
+    DEFAULT_MAX_ITER_3D,
     bounds_polyhedron,
     robust_polyhedron,
     static_polygon,
@@ -62,7 +63,9 @@ def _entry(region: Any, **extra: float) -> dict[str, Any]:
 
 def main(quick: bool = False) -> dict[str, Any]:
     stance = paper_stance()
-    tol, max_iter = (0.05, 60) if quick else (0.01, 400)
+    # The library's default budget: the bounds regions at r >= 0.125
+    # m/s^2 are curved and need 416-579 iterations for 1 %.
+    tol, max_iter = (0.05, 60) if quick else (0.01, DEFAULT_MAX_ITER_3D)
     lozenges = [
         robust_polyhedron(
             stance,

@@ -241,8 +241,11 @@ NOTES: dict[str, Any] = {
     ),
     "sec9_postures": (
         "Scenarios from posegen/scenarios/talos_*.json (random contacts in "
-        "the paper; fixed here). The robust CoM should move away from the "
-        "static edges and lower."
+        "the paper; fixed here). The paper's claims (section IX-B): the "
+        "robust CoM is farther from the static polygon's edges and lower, "
+        "and the normal forces are more evenly spread; each is counted "
+        "below on these scenarios, and on the witness suite in "
+        "`sec9_suite`."
     ),
 }
 
