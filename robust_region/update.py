@@ -29,6 +29,13 @@ frictions or force limit), :func:`update_polyhedron`
    in the normals of the inner facets with the largest uncertainty,
    down to ``refine_to * tol``.
 
+Tracked regions need a stance with both safeguards of section II-B, a
+CoM ball and a force limit: the outer certificates charge the dual
+residual to the bounds they give every variable (without them, every
+plane's bound would be infinite); other stances raise
+:class:`~robust_region.exceptions.InvalidInputError` and are computed
+with :func:`~robust_region.region.robust_polyhedron`.
+
 It falls back to a computation from scratch (:func:`track_polyhedron`)
 when the structure changed (a contact added or removed, a safeguard
 added or dropped, another mass) or when the refinement needs more than
@@ -379,6 +386,11 @@ def _geometry(
         GeometryError: The points are flat or the planes do not bound a
             polytope around them (qhull failures).
     """
+    if points.shape[0] < 4:
+        raise GeometryError(
+            f"inner hull failed: {points.shape[0]} certified support "
+            "points, at least 4 needed"
+        )
     try:
         hull = ConvexHull(points)
     except QhullError as exn:
@@ -529,7 +541,9 @@ def track_polyhedron(
     Raises:
         NoEquilibriumError: No CoM is robust for this G.
         EmptyRegionError: P is flat.
-        InvalidInputError: Bad ``tol`` or ``refine_to``.
+        InvalidInputError: Bad ``tol`` or ``refine_to``, or a stance
+            without a CoM ball or a force limit (the outer certificates
+            need both).
         SolverError, GeometryError: Numerical failures.
     """
     start = time.perf_counter()
@@ -538,6 +552,7 @@ def track_polyhedron(
     budget = DEFAULT_MAX_ITER_3D if max_iter is None else int(max_iter)
     problem = build_support_problem(stance, G.accelerations)
     layout = support_layout(problem)
+    _require_bounded(stance, layout)
     support = _Support(problem, solver_options)
     try:
         engine = RecursiveProjection3D(support)
@@ -564,6 +579,38 @@ def track_polyhedron(
         timings={"socp": solve_time},
         stop_reason=stop,
     )
+
+
+def _require_bounded(stance: Stance, layout: SupportLayout) -> None:
+    """Check that the dual bounds of the support SOCPs can be finite.
+
+    The outer certificate charges the dual residual to bounds of every
+    variable: the forces need the force limit, the CoM the CoM ball
+    (:meth:`~robust_region.certificates.SupportLayout.bounds`); an
+    unbounded column makes every plane's bound infinite.
+
+    Raises:
+        InvalidInputError: If the stance lacks a force limit or a CoM
+            ball (or its force limit is too large to enter the SOCP).
+    """
+    bounds = layout.bounds()
+    missing = [
+        name
+        for name, block in (
+            ("com_ball", bounds[:3]),
+            ("force_limit", bounds[3:]),
+        )
+        if not np.all(np.isfinite(block))
+    ]
+    if missing:
+        raise InvalidInputError(
+            "stance",
+            {name: getattr(stance, name) for name in missing},
+            "a stance with both a CoM ball and a force limit (at most "
+            "1e6 m|g|): the outer certificates of tracked regions bound "
+            "the dual residual by them; use robust_polyhedron for "
+            "stances without",
+        )
 
 
 def _same_structure(old: SupportRecord, layout: SupportLayout) -> bool:
@@ -611,8 +658,9 @@ def update_polyhedron(
         The new tracked region; ``update`` says which path it took.
 
     Raises:
-        InvalidInputError: ``P`` is not a tracked region, or bad
-            ``tol``, ``refine_to`` or ``max_refine``.
+        InvalidInputError: ``P`` is not a tracked region, bad ``tol``,
+            ``refine_to`` or ``max_refine``, or the new stance lacks a
+            CoM ball or a force limit.
         NoEquilibriumError: The new stance has no robust CoM.
         SolverError, GeometryError: Numerical failures.
     """
@@ -649,6 +697,7 @@ def update_polyhedron(
         layout = support_layout(problem)
     except InvalidInputError:
         return full("unsupported problem structure")
+    _require_bounded(new_stance, layout)
     old = P.record
     if len(old) == 0 or not _same_structure(old, layout):
         return full("the contact set, G or the safeguards changed")

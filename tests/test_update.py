@@ -184,3 +184,27 @@ def test_bad_inputs(tracked, paper, lozenge):
         update_polyhedron(tracked, paper, max_refine=-1.0)
     with pytest.raises(InvalidInputError, match="tol"):
         update_polyhedron(tracked, paper, tol=-1.0)
+
+
+@pytest.mark.parametrize("drop", ["com_ball", "force_limit", "both"])
+def test_stances_without_both_safeguards_are_refused(
+    tracked, paper, lozenge, drop
+):
+    """Without a CoM ball or a force limit the dual bounds are infinite:
+    a named error that says so (was a ValueError from qhull about no
+    points), for a new region and for an update to such a stance."""
+    assert paper.com_ball is not None and paper.force_limit is not None
+    changes = {
+        "com_ball": {"com_ball": None},
+        "force_limit": {"force_limit": None},
+        "both": {"com_ball": None, "force_limit": None},
+    }[drop]
+    bare = paper.replace(**changes)
+    with pytest.raises(InvalidInputError) as info:
+        track_polyhedron(bare, lozenge, tol=TOL)
+    message = str(info.value)
+    assert "CoM ball and a force limit" in message
+    for name in changes:
+        assert name in message
+    with pytest.raises(InvalidInputError, match="force limit"):
+        update_polyhedron(tracked, bare)
