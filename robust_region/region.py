@@ -94,15 +94,21 @@ DEFAULT_MAX_ITER_PRISMS = 3000
 #: ball (no SOCP, two qhull calls) take the rest.
 BALL_SHARE = 0.5
 
-#: Smallest share of the relaxation's initial support points (the six
-#: axis directions) beyond the CoM ball for which the curved-boundary path
-#: is taken [-]. Where the ball binds on most of the boundary (grasps,
-#: steps: 6 of 6) it pays (the paper's grasp: 4 iterations to 1 % instead
-#: of 965); where it only caps a region bounded elsewhere (feet on the
-#: ground: the top and bottom, 2 of 6) Algorithm 1 on P itself is 2-3x
-#: faster and gives smaller polytopes (measured on the paper's stance and
-#: on ``examples.random_stance``, 0-2 of 6).
+#: Smallest share of P's initial support points (the six axis
+#: directions) on the CoM ball's sphere (where the ball binds) for which
+#: the curved-boundary path is taken [-]. Where the ball binds on most of
+#: the boundary (grasps, steps: 6 of 6) it pays (the paper's grasp: 4
+#: iterations to 1 % instead of 965); where it only caps a region bounded
+#: elsewhere (feet on the ground: the top and bottom, 2 of 6) Algorithm 1
+#: on P itself is 2-3x faster and gives smaller polytopes (measured on
+#: the paper's stance and on ``examples.random_stance``, 0-2 of 6). The
+#: test runs on P's own first six SOCPs, which Algorithm 1 on P then
+#: keeps: the relaxation is built only for the curved path.
 CURVED_MIN_SHARE = 0.5
+
+#: Relative distance to the sphere under which a support point is on it
+#: (the ball binds there) [-]; clarabel's points are within about 1e-8.
+BALL_ACTIVE_RTOL = 1e-6
 
 #: Share of the remaining gap aimed at by the ball polytopes [-] (their
 #: discretization constant varies by a few per cent).
@@ -578,39 +584,37 @@ def _recursive_region(
     pair is cut by the ball polytopes (:func:`_ball_region`).
     """
     ball = stance.com_ball
-    if ball is not None:
-        relaxed = stance.replace(
-            com_ball=ComBall(ball.center, RELAXED_RADIUS_SCALE * ball.radius)
-        )
-        problem = build(relaxed)
-        clip: Ball | None = Ball.checked(ball.center, ball.radius)
-    else:
-        problem = build(stance)
-        clip = None
+    problem = build(stance)
     oracle = SupportOracle(problem, **fast_solver_options(solver_options))
     try:
-        engine = RecursiveProjection3D(oracle, ball=clip)
+        engine = RecursiveProjection3D(oracle)
     except InfeasibleError as exn:
         raise NoEquilibriumError(problem.accelerations) from exn
+    clip: Ball | None = None
     calls = 0
-    if clip is not None and ball is not None:
+    if ball is not None:
         reach = np.linalg.norm(engine.points - ball.center, axis=1)
-        if np.mean(reach > ball.radius * (1.0 + 1e-9)) < CURVED_MIN_SHARE:
-            # The ball only caps the region: Algorithm 1 on P itself.
+        on_sphere = reach >= ball.radius * (1.0 - BALL_ACTIVE_RTOL)
+        if np.mean(on_sphere) >= CURVED_MIN_SHARE:
+            # The ball binds on most of the boundary: Algorithm 1 on the
+            # relaxation, cut by the ball (P itself is not empty: its
+            # initial support points exist).
             calls = oracle.calls
-            problem = build(stance)
+            relaxed = stance.replace(
+                com_ball=ComBall(
+                    ball.center, RELAXED_RADIUS_SCALE * ball.radius
+                )
+            )
+            problem = build(relaxed)
             oracle = SupportOracle(
                 problem, **fast_solver_options(solver_options)
             )
-            clip = None
+            clip = Ball.checked(ball.center, ball.radius)
             try:
-                engine = RecursiveProjection3D(oracle)
+                engine = RecursiveProjection3D(oracle, ball=clip)
             except InfeasibleError as exn:
                 raise NoEquilibriumError(problem.accelerations) from exn
     if clip is not None:
-        calls = _check_ball_reached(
-            stance, build, engine, clip, solver_options
-        )
         engine_tol, engine_abs = (
             (1.0 - BALL_SHARE) * tol,
             (1.0 - BALL_SHARE) * abs_tol,
@@ -658,37 +662,6 @@ def _recursive_region(
         stop_reason=reason,
     )
     return _report(function, region, max_iter, time_limit)
-
-
-def _check_ball_reached(
-    stance: Stance,
-    build: Callable[[Stance], SupportProblem],
-    engine: RecursiveProjection3D,
-    ball: Ball,
-    solver_options: Mapping[str, Any],
-) -> int:
-    """Make sure the region cut by the CoM ball is not empty.
-
-    The relaxation :math:`Q_\\lambda` can have points while
-    :math:`Q \\cap B` has none. When no initial support point lies in the
-    ball, one support SOCP of the stance itself (with its ball) decides.
-
-    Returns:
-        The number of SOCPs solved (0 or 1).
-
-    Raises:
-        NoEquilibriumError: No CoM of the ball is in equilibrium.
-    """
-    reach = np.linalg.norm(engine.points - ball.center, axis=1)
-    if np.any(reach <= ball.radius * (1.0 + 1e-9)):
-        return 0
-    problem = build(stance)
-    check = SupportOracle(problem, **fast_solver_options(solver_options))
-    try:
-        check(np.array([0.0, 0.0, 1.0]))
-    except InfeasibleError as exn:
-        raise NoEquilibriumError(problem.accelerations) from exn
-    return 1
 
 
 def _ball_region(
@@ -783,8 +756,8 @@ def robust_polyhedron(
     **With a CoM ball** :math:`B` (the recursive method; see
     :mod:`robust_region.curved`), :math:`P = Q \cap B` is curved where
     the ball binds. When it binds on most of the boundary (at least
-    :data:`CURVED_MIN_SHARE` of the relaxation's six initial support
-    points lie beyond :math:`B`: grasps, steps), Algorithm 1 runs on the
+    :data:`CURVED_MIN_SHARE` of P's six initial support points lie on
+    the sphere of :math:`B`: grasps, steps), Algorithm 1 runs on the
     relaxation
     :math:`Q_\lambda = Q \cap \lambda B` (:math:`\lambda` =
     :data:`~robust_region.curved.RELAXED_RADIUS_SCALE`), stopping when the
