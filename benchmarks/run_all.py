@@ -102,8 +102,8 @@ ROBUST_NOTE = (
     " is `acc.square(gm)`, a set sqrt(2) wider, so its P is smaller. "
     "Table I uses ball polytopes of radius 0.55 m/s^2 (regular for 4 and 6 "
     "vertices, Fibonacci otherwise) and the bounds formulation at r = 0.1 "
-    "m/s^2 (eq. 8 is so conservative that P is empty from r ~ 0.4 on this "
-    "stance); timings are per 50 random directions with a warm solver. The"
+    "m/s^2 (eq. 8 is conservative: its region shrinks fast with r, see "
+    "Figs. 4-6); timings are per 50 random directions with a warm solver. The"
     " prism experiment compares the inner approximations (eq. 31) with the "
     "recursive reference; the reference is capped in wall time (its reached"
     " gap is in the JSON). Fig. 9: the paper fits 147/(0.7 n)^1.1; eq. (32)"
@@ -267,6 +267,24 @@ def _targets_note(result: dict[str, Any]) -> str:
     return " ".join(parts)
 
 
+def _density_sentence(deltas: list[float], radius: float, listed: str) -> str:
+    """Whether δ at |G| = 18 falls with the sample count, from the data."""
+    if len(deltas) < 2:
+        return ""
+    falling = all(a > b for a, b in zip(deltas, deltas[1:], strict=False))
+    verdict = (
+        "falls as the samples get denser, so the sampling density accounts "
+        "for it"
+        if falling
+        else "does not fall steadily with the sample count, so the sampling "
+        "density alone does not account for it"
+    )
+    return (
+        f"The residual δ at |G| = 18 {verdict}: at r = {radius} it is "
+        f"{listed} samples."
+    )
+
+
 def _fig08_note(result: dict[str, Any]) -> str:
     """Fig. 8's note: the paper's two statements checked on our data."""
     trends = result["trends"]
@@ -290,10 +308,13 @@ def _fig08_note(result: dict[str, Any]) -> str:
         + ", ".join(f"{c:+.2f} (|G| = {k})" for k, c in correlations.items())
         + ", so it holds for "
         + (f"|G| = {', '.join(rising)}" if rising else "no |G|")
-        + ". The residual δ "
-        "at |G| = 18 is the sampling density: at r = "
-        f"{ablation[0]['radius']} it is {density} samples. "
-        "Circumscribing the test ball's polytope (a conservative test) "
+        + ". "
+        + _density_sentence(
+            [dense[(18, n)] for n in counts if (18, n) in dense],
+            ablation[0]["radius"],
+            density,
+        )
+        + " Circumscribing the test ball's polytope (a conservative test) "
         "instead of inscribing it (the paper's) changes δ as listed in the "
         "ablation rows."
     )
