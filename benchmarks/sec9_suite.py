@@ -72,6 +72,7 @@ from posegen import (  # noqa: E402
     PostureSolveError,
     solve_posture,
 )
+from posegen.compare import CLAIM_TIE_TOL  # noqa: E402
 from posegen.metrics import (  # noqa: E402
     posture_metrics,
     real_stance,
@@ -106,7 +107,7 @@ WORKER_MALLOC_TOP_PAD: int = 64 * 2**20
 
 #: Differences below this are ties, not confirmations [m or -] (the
 #: tolerance of :func:`posegen.compare.paper_claims`).
-TIE_TOL: float = 1e-4
+TIE_TOL: float = CLAIM_TIE_TOL
 
 #: A margin reaches the lozenge's amplitude gm when it is at least
 #: ``(1 - MARGIN_RTOL) gm`` [-].

@@ -150,33 +150,44 @@ def compare_scenario(
     )
 
 
+#: Differences of the claim metrics below this are ties, not
+#: confirmations [m or -].
+CLAIM_TIE_TOL: float = 1e-4
+
+
 def paper_claims(tables: Sequence[Mapping[str, Any]]) -> list[str]:
     """Check the claims of section IX-B on comparison tables.
 
     Claims: R moves the CoM away from the edges of the static polygon,
     lowers it, and spreads the normal forces more evenly (lower
-    std/mean of the normal forces).
+    std/mean of the normal forces). Each claim is counted on the
+    scenarios where S and R are different postures (CoMs more than 1e-6
+    m apart): *for* when R beats S by more than :data:`CLAIM_TIE_TOL`,
+    *against* when S beats R by as much, a *tie* otherwise. Scenarios
+    whose static posture is already robust (S and R the same) test no
+    claim and are listed apart.
 
     Args:
         tables: :meth:`Comparison.to_dict` documents (or the
             ``comparison.json`` files of ``posegen compare``).
 
     Returns:
-        One Markdown bullet per claim with the scenarios that confirm it.
+        One Markdown bullet per claim (its verdict, the counts and the
+        scenarios against it), then one for the scenarios where S is
+        already robust, if any.
     """
     done = list(tables)
     if not done:
         return []
-    # Differences below these are ties, not confirmations [m, -].
-    tol = 1e-4
+    tol = CLAIM_TIE_TOL
+    # (metric, sign): the claim holds when sign * (R - S) > tol.
     checks = {
-        "CoM farther from the static polygon's edges": lambda s, r: (
-            r["static_distance"] > s["static_distance"] + tol
+        "CoM farther from the static polygon's edges": (
+            "static_distance",
+            1.0,
         ),
-        "CoM lower": lambda s, r: r["com_height"] < s["com_height"] - tol,
-        "normal forces more evenly spread (std/mean)": lambda s, r: (
-            r["force_spread"] < s["force_spread"] - tol
-        ),
+        "CoM lower": ("com_height", -1.0),
+        "normal forces more evenly spread (std/mean)": ("force_spread", -1.0),
     }
     same = [
         c["scenario"]
@@ -188,24 +199,38 @@ def paper_claims(tables: Sequence[Mapping[str, Any]]) -> list[str]:
         )
         < 1e-6
     ]
+    differ = [c for c in done if c["scenario"] not in same]
     lines = []
-    for claim, test in checks.items():
-        yes = [
-            c["scenario"]
-            for c in done
-            if test(c["static"], c["robust_posture"])
-        ]
+    for claim, (metric, sign) in checks.items():
+        gains = {
+            c["scenario"]: sign
+            * (c["robust_posture"][metric] - c["static"][metric])
+            for c in differ
+        }
+        yes = [name for name, gain in gains.items() if gain > tol]
+        against = [name for name, gain in gains.items() if gain < -tol]
+        ties = len(gains) - len(yes) - len(against)
+        if not differ:
+            lines.append(
+                f"- {claim}: not tested (S and R are the same posture in "
+                f"all {len(done)} scenarios)"
+            )
+            continue
         verdict = (
             "confirmed"
-            if len(yes) == len(done)
-            else "refuted"
+            if len(yes) == len(differ)
+            else "not confirmed"
             if not yes
             else "partly confirmed"
         )
+        parts = [f"for in {len(yes)}"]
+        if against:
+            parts.append(f"against in {len(against)} ({', '.join(against)})")
+        if ties:
+            parts.append(f"tie in {ties}")
         lines.append(
-            f"- {claim}: {verdict} ({len(yes)} of {len(done)} scenarios"
-            + (f": {', '.join(yes)}" if yes and len(yes) < len(done) else "")
-            + ")"
+            f"- {claim}: {verdict}: {', '.join(parts)} of the "
+            f"{len(differ)} scenarios where S and R differ"
         )
     if same:
         lines.append(
