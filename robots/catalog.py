@@ -5,9 +5,9 @@ this module describes, for each robot, which files to load and which
 frames carry its contact surfaces. :mod:`robots.loader` turns a
 :class:`RobotDescription` into a :class:`robots.loader.RobotModel`.
 
-Hand contacts (all robots) are *point* contacts at the tip of the rigid
-hand along its distal axis, the axis pointing from the wrist towards the
-fingers: the frame and the axis (expressed in that frame) are listed here
+Hand contacts (all robots) are *point* contacts at the tip of the hand
+(fingers included, at the reference posture) along its distal axis, the
+axis pointing from the wrist towards the fingers: the frame and the axis (expressed in that frame) are listed here
 and were checked against the forearm direction (elbow to wrist) at the
 neutral posture (``tests/test_robots.py`` checks it again).
 
