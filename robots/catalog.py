@@ -7,9 +7,10 @@ frames carry its contact surfaces. :mod:`robots.loader` turns a
 
 Hand contacts (all robots) are *point* contacts at the tip of the hand
 (fingers included, at the reference posture) along its distal axis, the
-axis pointing from the wrist towards the fingers: the frame and the axis (expressed in that frame) are listed here
-and were checked against the forearm direction (elbow to wrist) at the
-neutral posture (``tests/test_robots.py`` checks it again).
+axis pointing from the wrist towards the fingers: the frame and the axis
+(expressed in that frame) are listed here and were checked against the
+forearm direction (elbow to wrist) at the neutral posture
+(``tests/test_robots.py`` checks it again).
 
 Planar faces (all robots, see :func:`robots.surfaces.planar_surface`) are
 listed as :class:`FaceSpec`: a link frame, the direction the face looks at
