@@ -62,6 +62,14 @@ FAR_START_OPTIONS: Mapping[str, Any] = {
     "mu_strategy": "monotone",
 }
 
+#: Largest constraint violation of a round's start (scaled NLP units)
+#: beyond which the round uses :data:`FAR_START_OPTIONS`: a posture that
+#: ended with a finger 0.3 inside a hip link (romeo_foot_hand_033 of the
+#: witness suite, its pair added by the active set) took 455 iterations
+#: (10.7 s) with the small warm barrier, 63 (1.6 s, solver creation
+#: included) with IPOPT's own start.
+FAR_START_VIOLATION: float = 0.05
+
 #: Contact error of the start posture [m] beyond which a phase-one solve
 #: (no collision or environment rows) provides the start.
 DEFAULT_PHASE_ONE_THRESHOLD: float = 0.05
@@ -945,6 +953,34 @@ def relax_groups(
     }
 
 
+def _far_start(
+    problem: PostureProblem, x0: np.ndarray, options: dict[str, Any]
+) -> dict[str, Any]:
+    """The options of a round, IPOPT's own start when ``x0`` is far off.
+
+    Beyond :data:`FAR_START_VIOLATION`, the keys of
+    :data:`FAR_START_OPTIONS` that ``options`` leaves at their defaults
+    (:data:`DEFAULT_IPOPT_OPTIONS`) take their far-start values; a
+    user's own setting is kept.
+    """
+    worst = max(problem.violations(x0).values(), default=0.0)
+    if not worst > FAR_START_VIOLATION:
+        return options
+    changed = {
+        key: value
+        for key, value in FAR_START_OPTIONS.items()
+        if options.get(key) == DEFAULT_IPOPT_OPTIONS.get(key)
+    }
+    if not changed:
+        return options
+    logger.info(
+        "start %.3g off (beyond %g): IPOPT's own start and barrier",
+        worst,
+        FAR_START_VIOLATION,
+    )
+    return {**options, **changed}
+
+
 def _solve_once(
     problem: PostureProblem,
     q0: npt.ArrayLike | None,
@@ -962,10 +998,12 @@ def _solve_once(
     duals start at 0).
     """
     arguments: dict[str, Any] = {}
+    x0 = problem.initial_guess(q0, x_previous, previous)
     if multipliers is not None:
         arguments = {"lam_g0": multipliers[0], "lam_x0": multipliers[1]}
+    else:
+        options = _far_start(problem, x0, options)
     solver = _solver(problem, options)
-    x0 = problem.initial_guess(q0, x_previous, previous)
     start = time.perf_counter()
     result = solver(
         x0=x0,

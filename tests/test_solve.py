@@ -318,3 +318,26 @@ def test_ipopt_blas_threads_limited_unless_the_user_chose(monkeypatch):
     solve_module._limit_ipopt_blas_threads()
     assert library.openblas_get_num_threads() == 2
     library.openblas_set_num_threads(1)
+
+
+def test_far_start_uses_ipopt_own_start_and_keeps_user_options():
+    """A round starting far from feasible gets IPOPT's own start and
+    barrier (FAR_START_OPTIONS), only for the keys left at their
+    defaults; a near start keeps the warm options."""
+    from posegen import solve as solve_module
+
+    scenario = load_scenario(EXAMPLES / "talos_feet.json")
+    problem = scenario.build(robust=False)
+    defaults = dict(solve_module.DEFAULT_IPOPT_OPTIONS)
+    near = solve_posture(problem).x  # a solution: no violation
+    assert solve_module._far_start(problem, near, defaults) == defaults
+    far_q = np.array(problem.reference)
+    far_q[2] -= 0.5  # the base 0.5 m lower: feet 0.5 m below their targets
+    far = problem.initial_guess(far_q, None, None)
+    assert max(problem.violations(far).values()) > 0.4
+    options = solve_module._far_start(problem, far, defaults)
+    for key, value in solve_module.FAR_START_OPTIONS.items():
+        assert options[key] == value
+    mine = {**defaults, "mu_init": 1e-3}
+    kept = solve_module._far_start(problem, far, mine)
+    assert kept["mu_init"] == 1e-3 and kept["mu_strategy"] == "monotone"
