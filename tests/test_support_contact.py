@@ -60,6 +60,18 @@ FEET = [
     {"surface": "left_foot", "position": [0, 0.1, 0], "friction": 0.7},
     {"surface": "right_foot", "position": [0, -0.1, 0], "friction": 0.7},
 ]
+
+
+def _table(x: float, y: float, height: float, *, depth: float) -> dict:
+    """A 0.6 m wide table box on the floor, centred at (x, y) [m]."""
+    return {
+        "type": "box",
+        "name": "table",
+        "center": [x, y, height / 2],
+        "size": [depth, 0.6, height],
+    }
+
+
 #: Measured penetration (coal, hulls) of the verified postures is at
 #: most TOUCH_ALLOWANCE (0.99 mm on the table, 0.77 mm on the floor, 0.1
 #: mm on the bar); this bounds it with rounding.
@@ -202,12 +214,7 @@ def test_romeo_point_hand_on_a_table_solves_and_verifies(height, robust):
         ],
         "environment": [
             FLOOR,
-            {
-                "type": "box",
-                "name": "table",
-                "center": [0.5, -0.25, height / 2],
-                "size": [0.5, 0.6, height],
-            },
+            _table(0.5, -0.25, height, depth=0.5),
         ],
     }
     solution = solve_posture(parse_scenario(document).build(robust=robust))
@@ -449,12 +456,7 @@ def test_g1_palm_flat_on_a_table(robust):
         ],
         "environment": [
             FLOOR,
-            {
-                "type": "box",
-                "name": "table",
-                "center": [0.55, -0.2, 0.4],
-                "size": [0.6, 0.6, 0.8],
-            },
+            _table(0.55, -0.2, 0.8, depth=0.6),
         ],
         "robust": {"lozenge": 1.0},
         "collisions": True,
@@ -484,12 +486,7 @@ def test_with_parameters_detects_a_contact_moved_to_another_face():
         ],
         "environment": [
             FLOOR,
-            {
-                "type": "box",
-                "name": "table",
-                "center": [0.6, -0.25, 0.375],
-                "size": [0.3, 0.6, 0.75],
-            },
+            _table(0.6, -0.25, 0.75, depth=0.3),
         ],
     }
     problem = parse_scenario(document).build(robust=False)
