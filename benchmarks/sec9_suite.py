@@ -72,7 +72,11 @@ from posegen import (  # noqa: E402
     PostureSolveError,
     solve_posture,
 )
-from posegen.compare import CLAIM_TIE_TOL  # noqa: E402
+from posegen.compare import (  # noqa: E402
+    CLAIM_TIE_TOL,
+    PAPER_CLAIMS,
+    split_gains,
+)
 from posegen.metrics import (  # noqa: E402
     posture_metrics,
     real_stance,
@@ -120,21 +124,9 @@ MODES: dict[str, tuple[bool, Formulation]] = {
     "direct": (True, "direct"),
 }
 
-#: Claims of section IX-B: key -> (sentence, metric, sign). The claim
-#: holds when ``sign * (R - S)`` of the metric exceeds :data:`TIE_TOL`.
-CLAIMS: dict[str, tuple[str, str, float]] = {
-    "farther": (
-        "CoM farther from the static polygon's edges",
-        "static_distance",
-        1.0,
-    ),
-    "lower": ("CoM lower", "com_height", -1.0),
-    "spread": (
-        "normal forces more evenly spread (std/mean)",
-        "force_spread",
-        -1.0,
-    ),
-}
+#: Claims of section IX-B: key -> (sentence, metric, sign), those of
+#: :func:`posegen.compare.paper_claims`.
+CLAIMS = PAPER_CLAIMS
 
 #: Marker colours of the robots in the figures.
 COLORS: dict[str, str] = {
@@ -548,11 +540,10 @@ def claim_counts(
             r[formulation]["metrics"][metric] - r["static"]["metrics"][metric]
             for r in done
         ]
-        confirmed = sum(sign * d > TIE_TOL for d in changes)
-        against = [
-            r["name"] for r, d in zip(done, changes) if sign * d < -TIE_TOL
-        ]
-        ties = len(done) - confirmed - len(against)
+        yes, against, tied = split_gains(
+            {r["name"]: sign * d for r, d in zip(done, changes)}, TIE_TOL
+        )
+        confirmed, ties = len(yes), len(tied)
         out[key] = {
             "confirmed": confirmed,
             "ties": ties,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -154,6 +155,45 @@ def compare_scenario(
 #: confirmations [m or -].
 CLAIM_TIE_TOL: float = 1e-4
 
+#: Claims of section IX-B: key -> (sentence, metric, sign). The claim
+#: holds when ``sign * (R - S)`` of the metric exceeds
+#: :data:`CLAIM_TIE_TOL`.
+PAPER_CLAIMS: Mapping[str, tuple[str, str, float]] = MappingProxyType(
+    {
+        "farther": (
+            "CoM farther from the static polygon's edges",
+            "static_distance",
+            1.0,
+        ),
+        "lower": ("CoM lower", "com_height", -1.0),
+        "spread": (
+            "normal forces more evenly spread (std/mean)",
+            "force_spread",
+            -1.0,
+        ),
+    }
+)
+
+
+def split_gains(
+    gains: Mapping[str, float], tol: float = CLAIM_TIE_TOL
+) -> tuple[list[str], list[str], list[str]]:
+    """Scenarios for, against and tied on a claim.
+
+    Args:
+        gains: ``sign * (R - S)`` of the claim's metric, by scenario.
+        tol: Differences within it are ties [m or -].
+
+    Returns:
+        The names with a gain above ``tol``, below ``-tol``, and the rest
+        (ties, NaN included).
+    """
+    yes = [name for name, gain in gains.items() if gain > tol]
+    against = [name for name, gain in gains.items() if gain < -tol]
+    decided = {*yes, *against}
+    ties = [name for name in gains if name not in decided]
+    return yes, against, ties
+
 
 def paper_claims(tables: Sequence[Mapping[str, Any]]) -> list[str]:
     """Check the claims of section IX-B on comparison tables.
@@ -179,16 +219,6 @@ def paper_claims(tables: Sequence[Mapping[str, Any]]) -> list[str]:
     done = list(tables)
     if not done:
         return []
-    tol = CLAIM_TIE_TOL
-    # (metric, sign): the claim holds when sign * (R - S) > tol.
-    checks = {
-        "CoM farther from the static polygon's edges": (
-            "static_distance",
-            1.0,
-        ),
-        "CoM lower": ("com_height", -1.0),
-        "normal forces more evenly spread (std/mean)": ("force_spread", -1.0),
-    }
     same = [
         c["scenario"]
         for c in done
@@ -201,15 +231,14 @@ def paper_claims(tables: Sequence[Mapping[str, Any]]) -> list[str]:
     ]
     differ = [c for c in done if c["scenario"] not in same]
     lines = []
-    for claim, (metric, sign) in checks.items():
-        gains = {
-            c["scenario"]: sign
-            * (c["robust_posture"][metric] - c["static"][metric])
-            for c in differ
-        }
-        yes = [name for name, gain in gains.items() if gain > tol]
-        against = [name for name, gain in gains.items() if gain < -tol]
-        ties = len(gains) - len(yes) - len(against)
+    for claim, metric, sign in PAPER_CLAIMS.values():
+        yes, against, ties = split_gains(
+            {
+                c["scenario"]: sign
+                * (c["robust_posture"][metric] - c["static"][metric])
+                for c in differ
+            }
+        )
         if not differ:
             lines.append(
                 f"- {claim}: not tested (S and R are the same posture in "
@@ -227,7 +256,7 @@ def paper_claims(tables: Sequence[Mapping[str, Any]]) -> list[str]:
         if against:
             parts.append(f"against in {len(against)} ({', '.join(against)})")
         if ties:
-            parts.append(f"tie in {ties}")
+            parts.append(f"tie in {len(ties)}")
         lines.append(
             f"- {claim}: {verdict}: {', '.join(parts)} of the "
             f"{len(differ)} scenarios where S and R differ"
