@@ -51,7 +51,7 @@ Keys (unknown keys are errors; ``"comment"`` takes any text):
   [m] or null; knees default to the catalog's band below the knee), as
   :class:`~robots.catalog.FaceSpec`.
 * ``grasps`` (optional): bar grasps of the hands, an object with a
-  ``left`` and/or a ``right`` entry, each with a ``frame`` (the hand),
+  ``left`` and a ``right`` entry, each with a ``frame`` (the hand),
   ``center`` (a point of the bar axis in the frame [m]), ``axis`` (the
   bar direction), ``approach`` (from the bar towards the palm, not
   parallel to ``axis``), ``radius`` (the bar radius [m] > 0) and an

@@ -74,7 +74,12 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from .catalog import RobotDescription, get_description, list_robots
+from .catalog import (
+    GraspSpec,
+    RobotDescription,
+    get_description,
+    list_robots,
+)
 from .collada import correct_up_axes
 from .collision import hull_geometry, pair_distances
 from .description import (
@@ -920,12 +925,9 @@ def _build(description: RobotDescription, files: RobotFiles) -> RobotModel:
             fallback_model=visual_model,
         )
 
-    grasp_keys = {
-        id(spec): key
-        for key, spec in description.keyed_specs()
-        if key.startswith("grasps.")
-    }
-    for grasp in description.grasps:
+    for key, grasp in description.keyed_specs():
+        if not isinstance(grasp, GraspSpec):
+            continue
         try:
             surfaces[grasp.name] = grasp_surface(
                 model,
@@ -940,7 +942,7 @@ def _build(description: RobotDescription, files: RobotFiles) -> RobotModel:
             )
         except InvalidSurfaceError as exn:
             raise InvalidRobotDescriptionError(
-                f"{grasp_keys[id(grasp)]}.{exn.field}",
+                f"{key}.{exn.field}",
                 exn.value,
                 f"{exn.expected}, at posture {REFERENCE_POSTURE}",
                 description.source,

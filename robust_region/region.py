@@ -583,13 +583,20 @@ def _recursive_region(
     gap measured on the intersections with the ball, and the returned
     pair is cut by the ball polytopes (:func:`_ball_region`).
     """
+
+    def begin(
+        of: Stance, clip: Ball | None
+    ) -> tuple[SupportProblem, SupportOracle, RecursiveProjection3D]:
+        """The support problem of ``of``, its oracle, Algorithm 1 started."""
+        problem = build(of)
+        oracle = SupportOracle(problem, **fast_solver_options(solver_options))
+        try:
+            return problem, oracle, RecursiveProjection3D(oracle, ball=clip)
+        except InfeasibleError as exn:
+            raise NoEquilibriumError(problem.accelerations) from exn
+
     ball = stance.com_ball
-    problem = build(stance)
-    oracle = SupportOracle(problem, **fast_solver_options(solver_options))
-    try:
-        engine = RecursiveProjection3D(oracle)
-    except InfeasibleError as exn:
-        raise NoEquilibriumError(problem.accelerations) from exn
+    problem, oracle, engine = begin(stance, None)
     clip: Ball | None = None
     calls = 0
     if ball is not None:
@@ -605,15 +612,8 @@ def _recursive_region(
                     ball.center, RELAXED_RADIUS_SCALE * ball.radius
                 )
             )
-            problem = build(relaxed)
-            oracle = SupportOracle(
-                problem, **fast_solver_options(solver_options)
-            )
             clip = Ball.checked(ball.center, ball.radius)
-            try:
-                engine = RecursiveProjection3D(oracle, ball=clip)
-            except InfeasibleError as exn:
-                raise NoEquilibriumError(problem.accelerations) from exn
+            problem, oracle, engine = begin(relaxed, clip)
     if clip is not None:
         engine_tol, engine_abs = (
             (1.0 - BALL_SHARE) * tol,
