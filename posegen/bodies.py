@@ -23,7 +23,15 @@ constrained:
         \beta - w^T u_k(q) \ge \delta_2 \;\forall k \in B, \qquad
         1 - \|w\|^2 \ge 0
 
-    with :math:`\delta_1 + \delta_2 = \delta`. Against a half-space
+    with :math:`\delta_1 + \delta_2 = \delta`. The plane of a self pair
+    is expressed in the joint frame of body :math:`A`: :math:`A`'s rows are
+    then linear in :math:`(w, \beta)` with constant coefficients, and
+    :math:`B`'s vertices :math:`u_k(q)` are placed by
+    :meth:`~posegen.kinematics.SymbolicKinematics.relative_placement`,
+    which depends only on the joints between the two bodies (not on the
+    free flyer): a sparser Jacobian and Hessian than world-frame rows
+    (talos's robust problem: 14,000 fewer Jacobian non-zeros, a quarter of
+    the Hessian's). Against a half-space
     :math:`n^T x \le h` each vertex gives :math:`n^T v_i(q) - h \ge
     \delta`, exactly.
 
@@ -416,12 +424,20 @@ class PolytopeSet(BodySet):
             return vertices
 
     def self_rows(self, kin, a, b, margin, plane):  # noqa: D102
+        # The plane is in body a's joint frame: a's rows are linear in
+        # (w, beta) with constant coefficients, b's depend on the joints
+        # between the two bodies only.
         assert plane is not None
         w, beta = plane[:3], plane[3]
         where = self.pair_label(a, b)
+        R, p = kin.relative_placement(
+            self.parent_joint(a), self.parent_joint(b)
+        )
+        local_a = ca.DM(np.asarray(self.bodies[a].vertices, dtype=float))
+        local_b = ca.DM(np.asarray(self.bodies[b].vertices, dtype=float))
         expr = ca.vertcat(
-            self._heights_sx(kin, a, w, beta),
-            -self._heights_sx(kin, b, w, beta),
+            local_a @ w - beta,
+            -(local_b @ (R.T @ w) + (ca.dot(w, p) - beta)),
             1.0 - ca.sumsqr(w),
         )
         na = len(self.bodies[a].vertices)

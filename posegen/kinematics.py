@@ -295,6 +295,11 @@ class SymbolicKinematics:
         )
         self._rotations: list[ca.SX] = [ca.SX.eye(3)]
         self._positions: list[ca.SX] = [ca.SX.zeros(3, 1)]
+        # Placement of each joint in its parent joint's frame.
+        self._local: list[tuple[ca.SX, ca.SX]] = [
+            (ca.SX.eye(3), ca.SX.zeros(3, 1))
+        ]
+        self._chains: dict[tuple[int, int], tuple[ca.SX, ca.SX]] = {}
         for joint_id in range(1, model.njoints):
             self._forward(joint_id)
         self._frame_cache: dict[int, tuple[ca.SX, ca.SX]] = {}
@@ -332,11 +337,14 @@ class SymbolicKinematics:
         parent = self.model.parents[joint_id]
         parent_rotation = self._rotations[parent]
         parent_position = self._positions[parent]
-        self._rotations.append(parent_rotation @ (rotation_0 @ rotation))
+        local_rotation = rotation_0 @ rotation
+        local_position = rotation_0 @ translation + ca.DM(
+            placement.translation
+        )
+        self._local.append((local_rotation, local_position))
+        self._rotations.append(parent_rotation @ local_rotation)
         self._positions.append(
-            parent_position
-            + parent_rotation
-            @ (rotation_0 @ translation + ca.DM(placement.translation))
+            parent_position + parent_rotation @ local_position
         )
 
     def _check_joint(self, joint_id: int) -> int:
@@ -398,6 +406,62 @@ class SymbolicKinematics:
         """
         joint_id = self._check_joint(joint_id)
         return self._rotations[joint_id], self._positions[joint_id]
+
+    def _chain(self, ancestor: int, joint_id: int) -> tuple[ca.SX, ca.SX]:
+        """Placement of ``joint_id`` in the frame of its ``ancestor``."""
+        if joint_id == ancestor:
+            return ca.SX.eye(3), ca.SX.zeros(3, 1)
+        key = (ancestor, joint_id)
+        if key not in self._chains:
+            rotation, position = self._chain(
+                ancestor, self.model.parents[joint_id]
+            )
+            local_rotation, local_position = self._local[joint_id]
+            self._chains[key] = (
+                rotation @ local_rotation,
+                position + rotation @ local_position,
+            )
+        return self._chains[key]
+
+    def _ancestors(self, joint_id: int) -> list[int]:
+        """The joint and its ancestors, up to the universe (0)."""
+        path = [joint_id]
+        while path[-1] != 0:
+            path.append(self.model.parents[path[-1]])
+        return path
+
+    def relative_placement(
+        self, joint_a: int, joint_b: int
+    ) -> tuple[ca.SX, ca.SX]:
+        r"""Placement :math:`{}^aM_b` of joint ``b``'s frame in joint ``a``'s.
+
+        Built along the tree path through the deepest common ancestor
+        :math:`c`, :math:`{}^aM_b = ({}^cM_a)^{-1}\,{}^cM_b`, so it depends
+        only on the joints between ``a`` and ``b`` (not on the free flyer
+        or the joints above :math:`c`): rows written in a joint's frame
+        have sparser derivatives than rows in the world frame.
+
+        Args:
+            joint_a: Index in ``model.joints`` of the reference joint.
+            joint_b: Index of the placed joint.
+
+        Returns:
+            Rotation (3, 3) and position (3, 1) in [m], as ``ca.SX`` of
+            :attr:`q`.
+
+        Raises:
+            InvalidInputError: If an index is out of range.
+        """
+        joint_a = self._check_joint(joint_a)
+        joint_b = self._check_joint(joint_b)
+        above_b = set(self._ancestors(joint_b))
+        common = next(j for j in self._ancestors(joint_a) if j in above_b)
+        rotation_a, position_a = self._chain(common, joint_a)
+        rotation_b, position_b = self._chain(common, joint_b)
+        return (
+            rotation_a.T @ rotation_b,
+            rotation_a.T @ (position_b - position_a),
+        )
 
     def frame_placement(
         self, frame: FrameRef, offset: pin.SE3 | None = None

@@ -731,8 +731,9 @@ def _phase_one(
     lbx = np.array(problem.lbx)
     ubx = np.array(problem.ubx)
     # Separating planes appear in no bounded row: hold them.
-    planes = slice(problem.n_base_variables, problem.nx)
-    lbx[planes] = ubx[planes] = x0[planes]
+    for key, start, stop in problem.variable_keys:
+        if key[0] == "plane":
+            lbx[start:stop] = ubx[start:stop] = x0[start:stop]
     result = solver(
         x0=x0, p=problem.p_value, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg
     )

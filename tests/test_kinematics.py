@@ -199,6 +199,51 @@ def test_joint_placements_and_offset(robot):
         )
 
 
+def test_relative_placements_match_pinocchio_and_skip_common_joints(robot):
+    model, kin, configs = robot
+    rng = np.random.default_rng(7)
+    pairs = [
+        (int(a), int(b)) for a, b in rng.integers(1, model.njoints, (8, 2))
+    ]
+    pairs.append((1, model.njoints - 1))  # from the root joint itself
+    data = model.createData()
+    for a, b in pairs:
+        rotation, position = kin.relative_placement(a, b)
+        function = kin.function("relative", [rotation, position])
+        for q in configs[:5]:
+            pin.forwardKinematics(model, data, q)
+            expected = data.oMi[a].inverse() * data.oMi[b]
+            r, p = function(q)
+            assert np.allclose(r.full(), expected.rotation, 0, TOL)
+            assert np.allclose(p.full().ravel(), expected.translation, 0, TOL)
+        # It depends on the joints of the path between a and b only.
+        path = set()
+        for joint in (a, b):
+            while joint not in (0,):
+                path.add(joint)
+                joint = model.parents[joint]
+        common = set()
+        for joint in (a, b):
+            above = set()
+            while joint != 0:
+                above.add(joint)
+                joint = model.parents[joint]
+            common = above if not common else common & above
+        between = path - common
+        allowed = {
+            i
+            for j in between
+            for i in range(
+                model.joints[j].idx_q,
+                model.joints[j].idx_q + model.joints[j].nq,
+            )
+        }
+        jacobian = ca.jacobian(ca.vertcat(rotation[:], position), kin.q)
+        pattern = np.asarray(ca.DM(jacobian.sparsity(), 1))
+        used = set(np.flatnonzero(pattern.any(axis=0)))
+        assert used <= allowed
+
+
 def test_com_mass_and_gravity_match_pinocchio(robot):
     model, kin, configs = robot
     data = model.createData()

@@ -36,7 +36,12 @@ def test_groups_cover_constraints(problem):
     stops = [stop for _, _, stop in problem.groups]
     assert stops[-1] == problem.constraints.numel() == problem.lbg.size
     assert all(name in GROUPS for name, _, _ in problem.groups)
-    assert problem.nx == problem.nq + 3 * problem.n_points
+    assert problem.n_base_variables == problem.nq + 3 * problem.n_points
+    # The only block variable: the lifted CoM of the static region.
+    assert [key for key, _, _ in problem.variable_keys] == [
+        ("com", "com region")
+    ]
+    assert problem.nx == problem.n_base_variables + 3
 
 
 def test_reference_satisfies_geometry(problem):
@@ -57,7 +62,7 @@ def test_static_torques_match_pinocchio(problem, robot):
     lower[:7], upper[:7] = -1.0, 1.0
     q = pin.randomConfiguration(model, lower, upper)
     phi = rng.normal(size=3 * problem.n_points)
-    x = np.concatenate([q, phi])
+    x = np.concatenate([q, phi, problem.com(q)])
     values = problem.constraint_values(x)
     name, start, stop = next(
         g for g in problem.groups if g[0] == "equilibrium"

@@ -168,6 +168,13 @@ def initial_planes(
             if group == "environment"
             else float(w @ (0.5 * (p1 + p2)))
         )
+        if group != "environment":
+            # Self planes are in body a's joint frame (see
+            # PolytopeSet.self_rows): w^T x - beta = w_a^T y - beta_a.
+            rotation = np.asarray(world[a].getRotation())
+            translation = np.asarray(world[a].getTranslation())
+            beta -= float(w @ translation)
+            w = rotation.T @ w
         planes.append(np.append(w, beta))
     return np.concatenate(planes)
 
