@@ -258,9 +258,20 @@ class BodySet:
         raise NotImplementedError
 
     def self_distances(
-        self, world: Any, pairs: Sequence[tuple[int, int]]
+        self,
+        world: Any,
+        pairs: Sequence[tuple[int, int]],
+        below: float | None = None,
     ) -> np.ndarray:
-        """Signed distances [m] of body pairs (negative: overlap)."""
+        """Signed distances [m] of body pairs (negative: overlap).
+
+        Args:
+            world: :meth:`world` at the configuration.
+            pairs: Body index pairs.
+            below: If given, a distance may be replaced by a lower bound
+                of it when that bound is at least ``below`` [m] (a pair
+                known to be that far apart is not measured exactly).
+        """
         raise NotImplementedError
 
     def obstacle_distances(
@@ -268,8 +279,12 @@ class BodySet:
         world: Any,
         obstacles: Sequence[Obstacle],
         pairs: Sequence[tuple[int, int]],
+        below: float | None = None,
     ) -> np.ndarray:
-        """Signed distances [m] of ``(body, obstacle)`` pairs."""
+        """Signed distances [m] of ``(body, obstacle)`` pairs.
+
+        ``below`` as in :meth:`self_distances`.
+        """
         raise NotImplementedError
 
     def self_closest(
@@ -331,11 +346,13 @@ class CapsuleSet(BodySet):
     def world(self, q):  # noqa: D102
         return capsule_world_segments(self.robot.model, self.bodies, q)
 
-    def self_distances(self, world, pairs):  # noqa: D102
-        A, B, radii = world
+    def self_distances(self, world, pairs, below=None):  # noqa: D102
+        A, B, radii = world  # closed form: always exact
         return capsule_pair_distances(A, B, radii, list(pairs))
 
-    def obstacle_distances(self, world, obstacles, pairs):  # noqa: D102
+    def obstacle_distances(  # noqa: D102
+        self, world, obstacles, pairs, below=None
+    ):
         A, B, radii = world
         return environment_distances(A, B, radii, obstacles, list(pairs))
 
@@ -369,6 +386,18 @@ class PolytopeSet(BodySet):
     def __init__(self, robot: RobotModel, bodies: Sequence[Any]) -> None:
         super().__init__(robot, bodies)
         self._convex = [_convex(np.asarray(b.vertices)) for b in self.bodies]
+        # Bounding spheres in the joint frames (distance lower bounds).
+        boxes = [
+            (np.min(b.vertices, axis=0), np.max(b.vertices, axis=0))
+            for b in self.bodies
+        ]
+        self._centres = np.array([0.5 * (lo + hi) for lo, hi in boxes])
+        self._radii = np.array(
+            [
+                np.linalg.norm(np.asarray(b.vertices) - c, axis=1).max()
+                for b, c in zip(self.bodies, self._centres)
+            ]
+        )
 
     def self_pairs(self) -> tuple[tuple[int, int], ...]:  # noqa: D102
         index = {
@@ -492,21 +521,47 @@ class PolytopeSet(BodySet):
             for k in range(len(self.bodies))
         ]
 
-    def self_distances(self, world, pairs):  # noqa: D102
-        return np.array(
-            [
-                coal_signed_distance(
-                    self._convex[a], world[a], self._convex[b], world[b]
-                )[0]
-                for a, b in pairs
-            ],
-            dtype=float,
-        )
+    def _world_centres(self, world: Any) -> np.ndarray:
+        """World centres (n, 3) [m] of the bodies' bounding spheres."""
+        rotations = np.array([t.getRotation() for t in world])
+        translations = np.array([t.getTranslation() for t in world])
+        return (
+            np.einsum("kij,kj->ki", rotations, self._centres) + translations
+        ).reshape(-1, 3)
 
-    def obstacle_distances(self, world, obstacles, pairs):  # noqa: D102
+    def self_distances(self, world, pairs, below=None):  # noqa: D102
         out = np.zeros(len(pairs))
+        measure = np.ones(len(pairs), dtype=bool)
+        if below is not None and len(pairs):
+            centres = self._world_centres(world)
+            a, b = np.asarray(pairs, dtype=int).T
+            out = np.linalg.norm(centres[a] - centres[b], axis=1) - (
+                self._radii[a] + self._radii[b]
+            )
+            measure = out < below
+        for row in np.flatnonzero(measure):
+            a, b = pairs[row]
+            out[row] = coal_signed_distance(
+                self._convex[a], world[a], self._convex[b], world[b]
+            )[0]
+        return out
+
+    def obstacle_distances(  # noqa: D102
+        self, world, obstacles, pairs, below=None
+    ):
+        out = np.zeros(len(pairs))
+        centres = None if below is None else self._world_centres(world)
         for row, (k, o) in enumerate(pairs):
             obstacle = obstacles[o]
+            if centres is not None:
+                # A point's distance to a convex obstacle is 1-Lipschitz.
+                bound = float(
+                    obstacle.signed_distance(centres[k : k + 1])[0]
+                    - self._radii[k]
+                )
+                if bound >= below:
+                    out[row] = bound
+                    continue
             if isinstance(obstacle, HalfSpace):
                 v = self._world_vertices(world, k)
                 out[row] = float(obstacle.signed_distance(v).min())

@@ -14,13 +14,14 @@ same numbers.
 from __future__ import annotations
 
 import math
+import weakref
 
 import coal
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from robots import RobotModel, check_collisions
+from robots import RobotModel
 
 from .distances import coal_signed_distance, coal_transform
 from .environment import Environment, HalfSpace, Obstacle
@@ -28,17 +29,15 @@ from .environment import Environment, HalfSpace, Obstacle
 
 def geometry_placements(robot: RobotModel, q: npt.ArrayLike) -> list[pin.SE3]:
     """World placement of each collision geometry object at ``q``."""
+    # oMg = oMi[parent] * placement, without a GeometryData (which
+    # allocates the collision results of every pair: 2 ms for talos).
     model = robot.model
-    geometry_model = robot.collision_model
-    geometry_data = pin.GeometryData(geometry_model)
-    pin.updateGeometryPlacements(
-        model,
-        model.createData(),
-        geometry_model,
-        geometry_data,
-        np.asarray(q, float),
-    )
-    return [pin.SE3(placement) for placement in geometry_data.oMg]
+    data = model.createData()
+    pin.forwardKinematics(model, data, np.asarray(q, float))
+    return [
+        data.oMi[g.parentJoint] * g.placement
+        for g in robot.collision_model.geometryObjects
+    ]
 
 
 def hull_world_points(
@@ -68,6 +67,65 @@ def hull_world_points(
     return out
 
 
+#: Per robot, the bounding sphere of each collision hull (see
+#: :func:`hull_spheres`).
+_SPHERES: weakref.WeakKeyDictionary[
+    RobotModel, tuple[np.ndarray, np.ndarray]
+] = weakref.WeakKeyDictionary()
+
+#: Per robot, the geometry indices (2, n) of ``robot.collision_pairs``.
+_PAIR_INDICES: weakref.WeakKeyDictionary[RobotModel, np.ndarray] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def _bounding_sphere(
+    geometry: coal.CollisionGeometry,
+) -> tuple[np.ndarray, float]:
+    """A sphere (centre (3,) [m], radius [m]) containing a convex shape.
+
+    In the shape's frame: the centre of the vertices' bounding box and the
+    farthest vertex for polytopes and boxes; the exact bound of the
+    shape's own dimensions for spheres, capsules and cylinders (centred
+    on their frame origin, axis along z).
+    """
+    vertices = _geometry_vertices(geometry)
+    if vertices is not None:
+        centre = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
+        return centre, float(np.linalg.norm(vertices - centre, axis=1).max())
+    radius = float(geometry.radius)
+    half = float(getattr(geometry, "halfLength", 0.0))
+    if isinstance(geometry, coal.Cylinder):
+        return np.zeros(3), math.hypot(radius, half)
+    return np.zeros(3), radius + half  # sphere (half = 0) or capsule
+
+
+def hull_spheres(robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
+    """Bounding spheres of the collision hulls, cached per robot.
+
+    Returns:
+        Centres (n, 3) [m] in each geometry object's frame and radii (n,)
+        [m], indexed like ``robot.collision_model.geometryObjects``.
+    """
+    if robot not in _SPHERES:
+        spheres = [_bounding_sphere(hull) for hull in robot.hulls]
+        centres = np.array([c for c, _ in spheres]).reshape(-1, 3)
+        radii = np.array([r for _, r in spheres], dtype=float)
+        _SPHERES[robot] = (centres, radii)
+    return _SPHERES[robot]
+
+
+def _world_spheres(
+    robot: RobotModel, placements: list[pin.SE3]
+) -> tuple[np.ndarray, np.ndarray]:
+    """World centres (n, 3) [m] and radii (n,) [m] of the hull spheres."""
+    centres, radii = hull_spheres(robot)
+    rotations = np.array([p.rotation for p in placements])
+    translations = np.array([p.translation for p in placements])
+    world = np.einsum("kij,kj->ki", rotations, centres) + translations
+    return world.reshape(-1, 3), radii
+
+
 def self_penetration(robot: RobotModel, q: npt.ArrayLike) -> tuple[float, str]:
     """Deepest penetration between the robot's collision pairs.
 
@@ -84,10 +142,39 @@ def self_penetration(robot: RobotModel, q: npt.ArrayLike) -> tuple[float, str]:
         the most negative signed distance) and the pair ``"a / b"`` (empty
         when no pair penetrates).
     """
-    worst = check_collisions(robot, q).worst
-    if worst is None or worst.distance >= 0:
-        return 0.0, ""
-    return -worst.distance, f"{worst.pair[0]} / {worst.pair[1]}"
+    # Only pairs whose bounding spheres overlap can penetrate.
+    placements = geometry_placements(robot, q)
+    centres, radii = _world_spheres(robot, placements)
+    if robot not in _PAIR_INDICES:
+        index = {
+            g.name: k
+            for k, g in enumerate(robot.collision_model.geometryObjects)
+        }
+        _PAIR_INDICES[robot] = (
+            np.array(
+                [[index[a], index[b]] for a, b in robot.collision_pairs],
+                dtype=int,
+            )
+            .reshape(-1, 2)
+            .T
+        )
+    first, second = _PAIR_INDICES[robot]
+    overlap = np.linalg.norm(centres[first] - centres[second], axis=1) < (
+        radii[first] + radii[second]
+    )
+    depth, where = 0.0, ""
+    for k in np.flatnonzero(overlap):
+        i, j = int(first[k]), int(second[k])
+        distance = coal_signed_distance(
+            robot.hulls[i],
+            coal_transform(placements[i]),
+            robot.hulls[j],
+            coal_transform(placements[j]),
+        )[0]
+        if -distance > depth:
+            a, b = robot.collision_pairs[k]
+            depth, where = -distance, f"{a} / {b}"
+    return depth, where
 
 
 def _geometry_vertices(
@@ -244,7 +331,17 @@ def environment_penetration(
     """
     if not len(environment):
         return 0.0, ""
-    distances = geometry_obstacle_distances(robot, environment, q)
+    placements = geometry_placements(robot, q)
+    centres, radii = _world_spheres(robot, placements)
+    # A lower bound of each hull's distance (an obstacle's point distance
+    # is 1-Lipschitz); the exact distance only where it may be negative.
+    distances = np.column_stack(
+        [o.signed_distance(centres) - radii for o in environment]
+    )
+    for i, j in zip(*np.nonzero(distances < 0.0)):
+        distances[i, j] = obstacle_distance(
+            robot.hulls[i], placements[i], environment.obstacles[j]
+        )
     i, j = np.unravel_index(int(np.argmin(distances)), distances.shape)
     if distances[i, j] >= 0:
         return 0.0, ""

@@ -652,25 +652,35 @@ class PostureProblem:
         )
 
     # Checks ---------------------------------------------------------------
-    def candidate_distances(self, q: npt.ArrayLike) -> np.ndarray:
+    def candidate_distances(
+        self, q: npt.ArrayLike, below: float | None = None
+    ) -> np.ndarray:
         """Body distances [m] of :attr:`collision_candidates` at ``q``.
 
         Numeric (:mod:`posegen.bodies`), independent of the NLP's
-        expressions.
+        expressions. With ``below`` [m], a pair whose bounding spheres
+        are at least that far apart gets that lower bound instead of its
+        exact distance (see :meth:`posegen.bodies.BodySet.self_distances`).
         """
         bodies = self.bodies
         world = bodies.world(np.asarray(q, dtype=float))
-        return bodies.self_distances(world, self.collision_candidates)
+        return bodies.self_distances(world, self.collision_candidates, below)
 
-    def environment_distances(self, q: npt.ArrayLike) -> np.ndarray:
+    def environment_distances(
+        self, q: npt.ArrayLike, below: float | None = None
+    ) -> np.ndarray:
         """Body-obstacle distances [m] of :attr:`environment_candidates`.
 
-        Numeric (:mod:`posegen.bodies`), exact for the bodies.
+        Numeric (:mod:`posegen.bodies`), exact for the bodies (``below`` as
+        in :meth:`candidate_distances`).
         """
         bodies = self.bodies
         world = bodies.world(np.asarray(q, dtype=float))
         return bodies.obstacle_distances(
-            world, self.environment.obstacles, self.environment_candidates
+            world,
+            self.environment.obstacles,
+            self.environment_candidates,
+            below,
         )
 
     def excess(self, x: npt.ArrayLike) -> np.ndarray:

@@ -764,12 +764,14 @@ def _close_pairs(
     """
     bodies = problem.bodies
     worst: tuple[str, float, str] | None = None
-    distances = problem.candidate_distances(q)
     margin = problem.collision_margin
+    band = 2.0 * margin + 1e-3
+    # Pairs known to be farther than the band are not measured exactly.
+    distances = problem.candidate_distances(q, below=band)
     close_self = [
         pair
         for pair, d in zip(problem.collision_candidates, distances)
-        if d < 2.0 * margin + 1e-3
+        if d < band
     ]
     if len(distances) and distances.min() < margin - tol:
         k = int(np.argmin(distances))
@@ -779,12 +781,13 @@ def _close_pairs(
             float(margin - distances[k]),
             bodies.pair_label(a, b),
         )
-    env = problem.environment_distances(q)
     env_margin = problem.environment_margin
+    env_band = env_margin + 0.02
+    env = problem.environment_distances(q, below=env_band)
     close_env = [
         pair
         for pair, d in zip(problem.environment_candidates, env)
-        if d < env_margin + 0.02
+        if d < env_band
     ]
     if len(env) and env.min() < env_margin - tol:
         k = int(np.argmin(env))

@@ -31,6 +31,8 @@ does the following:
    knees), measured on the collision geometry (the visual geometry for
    links that have none, like g1's rubber hands) at the reference
    posture, since the palms also support the fingers of child joints.
+   The measured surfaces are cached on disk (:mod:`robots.surface_cache`)
+   and read back by later loads of the same robot.
 4. Reference posture ``"half_sitting"``: the SRDF's where it has one,
    otherwise (g1) the description's ``standing_joints`` (other joints at
    zero moved into their limits) with the base at the origin, turned
@@ -100,6 +102,13 @@ from .exceptions import (
 )
 from .robot_descriptions_ import PREFIX as ROBOT_DESCRIPTIONS_PREFIX
 from .robot_descriptions_ import module_paths
+from .surface_cache import (
+    load_surfaces,
+    mesh_stamps,
+    save_surfaces,
+    surfaces_cache_path,
+    surfaces_key,
+)
 from .surfaces import (
     ContactSurface,
     foot_surface,
@@ -814,6 +823,80 @@ def _measured_links(
     }
 
 
+def _measure_surfaces(
+    model: pin.Model,
+    collision_model: pin.GeometryModel,
+    visual_model: pin.GeometryModel,
+    description: RobotDescription,
+    reference: np.ndarray,
+) -> dict[str, ContactSurface]:
+    """Measure the hands, faces and grasps of a description.
+
+    Args:
+        model: The robot's model.
+        collision_model: Its collision geometry.
+        visual_model: Its visual geometry (at least the links of
+            :func:`_measured_links`).
+        description: The description.
+        reference: The reference posture the surfaces are measured at.
+
+    Returns:
+        The surfaces by name: hands, then faces, then grasps.
+
+    Raises:
+        InvalidRobotDescriptionError: If a grasp's bar misses the hand.
+    """
+    measured: dict[str, ContactSurface] = {}
+    for hand in description.hands:
+        measured[hand.name] = hand_surface(
+            model,
+            visual_model,
+            hand.name,
+            hand.frame,
+            hand.distal_axis,
+            collision_model=collision_model,
+            q=reference,
+        )
+    for face in description.faces:
+        measured[face.name] = planar_surface(
+            model,
+            collision_model,
+            face.name,
+            face.frame,
+            face.outward_axis,
+            face.length_axis,
+            face.size,
+            descendants=face.descendants,
+            region=face.region,
+            q=reference,
+            fallback_model=visual_model,
+        )
+
+    for key, grasp in description.keyed_specs():
+        if not isinstance(grasp, GraspSpec):
+            continue
+        try:
+            measured[grasp.name] = grasp_surface(
+                model,
+                collision_model,
+                grasp.name,
+                grasp.frame,
+                grasp.center,
+                grasp.axis,
+                grasp.approach,
+                grasp.radius,
+                q=reference,
+            )
+        except InvalidSurfaceError as exn:
+            raise InvalidRobotDescriptionError(
+                f"{key}.{exn.field}",
+                exn.value,
+                f"{exn.expected}, at posture {REFERENCE_POSTURE}",
+                description.source,
+            ) from exn
+    return measured
+
+
 def _build(description: RobotDescription, files: RobotFiles) -> RobotModel:
     """Build a robot from its description and resolved files (uncached)."""
     urdf_path, srdf_path = files.urdf, files.srdf
@@ -835,18 +918,6 @@ def _build(description: RobotDescription, files: RobotFiles) -> RobotModel:
     )
     visual = _LazyVisualModel(
         model, urdf_path, files.package_dirs, skip_frames, description.name
-    )
-    # The surfaces measure a few links' visual meshes only.
-    visual_model = _corrected(
-        _visual_subset(
-            model,
-            urdf_path,
-            files.package_dirs,
-            _measured_links(model, description),
-        ),
-        skip_frames,
-        description.name,
-        "visual",
     )
     lower, upper, effort, actuated, unlimited = _limits(
         model, description.name
@@ -900,53 +971,37 @@ def _build(description: RobotDescription, files: RobotFiles) -> RobotModel:
         )
         postures[posture_name] = _read_only(q_flat)
 
-    for hand in description.hands:
-        surfaces[hand.name] = hand_surface(
-            model,
-            visual_model,
-            hand.name,
-            hand.frame,
-            hand.distal_axis,
-            collision_model=collision_model,
-            q=postures[REFERENCE_POSTURE],
+    measured_links = _measured_links(model, description)
+    key = surfaces_key(
+        description,
+        files.urdf_sha256,
+        files.srdf_sha256,
+        postures[REFERENCE_POSTURE],
+        collision_model,
+        mesh_stamps(urdf_path, files.package_dirs, measured_links),
+    )
+    path = surfaces_cache_path(description.name, key)
+    measured = None if path is None else load_surfaces(path, key)
+    if measured is None:
+        # The surfaces measure a few links' visual meshes only.
+        visual_model = _corrected(
+            _visual_subset(
+                model, urdf_path, files.package_dirs, measured_links
+            ),
+            skip_frames,
+            description.name,
+            "visual",
         )
-    for face in description.faces:
-        surfaces[face.name] = planar_surface(
+        measured = _measure_surfaces(
             model,
             collision_model,
-            face.name,
-            face.frame,
-            face.outward_axis,
-            face.length_axis,
-            face.size,
-            descendants=face.descendants,
-            region=face.region,
-            q=postures[REFERENCE_POSTURE],
-            fallback_model=visual_model,
+            visual_model,
+            description,
+            postures[REFERENCE_POSTURE],
         )
-
-    for key, grasp in description.keyed_specs():
-        if not isinstance(grasp, GraspSpec):
-            continue
-        try:
-            surfaces[grasp.name] = grasp_surface(
-                model,
-                collision_model,
-                grasp.name,
-                grasp.frame,
-                grasp.center,
-                grasp.axis,
-                grasp.approach,
-                grasp.radius,
-                q=postures[REFERENCE_POSTURE],
-            )
-        except InvalidSurfaceError as exn:
-            raise InvalidRobotDescriptionError(
-                f"{key}.{exn.field}",
-                exn.value,
-                f"{exn.expected}, at posture {REFERENCE_POSTURE}",
-                description.source,
-            ) from exn
+        if path is not None:
+            save_surfaces(path, key, measured)
+    surfaces.update(measured)
 
     hulls = tuple(hull_geometry(g) for g in collision_model.geometryObjects)
     pairs_srdf = srdf_path

@@ -871,6 +871,33 @@ def cache_directory() -> Path | None:
     return Path(value) if value else None
 
 
+def update_geometry_digest(
+    digest: hashlib._Hash, geometry_model: pin.GeometryModel
+) -> None:
+    """Hash each geometry object of a model into a digest, in place.
+
+    Each object's name, parent joint, geometry type, placement and
+    geometry (hull vertices, or a primitive's dimensions).
+    """
+    for geometry_object in geometry_model.geometryObjects:
+        geometry = geometry_object.geometry
+        digest.update(
+            f"|{geometry_object.name}|{geometry_object.parentJoint}|"
+            f"{type(geometry).__name__}|".encode()
+        )
+        digest.update(
+            np.ascontiguousarray(
+                geometry_object.placement.homogeneous, dtype=float
+            ).tobytes()
+        )
+        if isinstance(geometry, (coal.Sphere, coal.Capsule, coal.Cylinder)):
+            values = [geometry.radius, getattr(geometry, "halfLength", 0.0)]
+            data = np.array(values, dtype=float)
+        else:
+            data = hull_vertices(geometry_object)
+        digest.update(np.ascontiguousarray(data, dtype=float).tobytes())
+
+
 def cache_key(
     robot: RobotModel,
     target_excess: float = TARGET_EXCESS,
@@ -895,23 +922,7 @@ def cache_key(
         f"{FIT_VERSION}|{target_excess!r}|{max_parts}|{CYLINDER_SIDES}|"
         f"{robot.name}|{robot.urdf_sha256}".encode()
     )
-    for geometry_object in robot.collision_model.geometryObjects:
-        geometry = geometry_object.geometry
-        digest.update(
-            f"|{geometry_object.name}|{geometry_object.parentJoint}|"
-            f"{type(geometry).__name__}|".encode()
-        )
-        digest.update(
-            np.ascontiguousarray(
-                geometry_object.placement.homogeneous, dtype=float
-            ).tobytes()
-        )
-        if isinstance(geometry, (coal.Sphere, coal.Capsule, coal.Cylinder)):
-            values = [geometry.radius, getattr(geometry, "halfLength", 0.0)]
-            data = np.array(values, dtype=float)
-        else:
-            data = hull_vertices(geometry_object)
-        digest.update(np.ascontiguousarray(data, dtype=float).tobytes())
+    update_geometry_digest(digest, robot.collision_model)
     return digest.hexdigest()
 
 

@@ -82,3 +82,33 @@ def test_unknown_geometry_raises(talos):
 
     with pytest.raises(InvalidInputError, match="collision_geometry"):
         body_set(talos, "spheres")
+
+
+@pytest.mark.parametrize("kind", ["capsules", "polytopes"])
+def test_distances_below_a_band_are_exact_and_others_lower_bounds(talos, kind):
+    bodies = body_set(talos, kind)
+    rng = np.random.default_rng(11)
+    pairs = list(bodies.self_pairs())
+    floor = HalfSpace("floor", [0, 0, 0.2], [0, 0, 1.0])
+    box = Box("box", [0.3, -0.2, 0.9], np.eye(3), [0.3, 0.3, 0.3])
+    obstacles = [floor, box]
+    env_pairs = [(k, o) for k in range(len(bodies)) for o in range(2)]
+    for _ in range(3):
+        q = _random_q(talos, rng)
+        world = bodies.world(q)
+        for band in (0.005, 0.05):
+            exact = bodies.self_distances(world, pairs)
+            fast = bodies.self_distances(world, pairs, below=band)
+            near = exact < band
+            assert np.allclose(fast[near], exact[near], atol=1e-12)
+            assert np.all(fast[~near] >= band)
+            assert np.all(fast <= exact + 1e-9)
+            exact = bodies.obstacle_distances(world, obstacles, env_pairs)
+            fast = bodies.obstacle_distances(
+                world, obstacles, env_pairs, below=band
+            )
+            near = exact < band
+            assert near.any() and (~near).any()
+            assert np.allclose(fast[near], exact[near], atol=1e-12)
+            assert np.all(fast[~near] >= band)
+            assert np.all(fast <= exact + 1e-9)
