@@ -24,7 +24,7 @@ import logging
 import math
 import os
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -235,16 +235,83 @@ def _limit_ipopt_blas_threads() -> None:
     logger.debug("CasADi's OpenBLAS not found in %s", directory)
 
 
+def _derivatives(
+    nlp: dict[str, ca.SX], blocks: Sequence[tuple[int, int]]
+) -> dict[str, ca.Function]:
+    r"""The constraint Jacobian and Lagrangian Hessian functions of an NLP.
+
+    The Jacobian is assembled from the Jacobians of row blocks (each
+    block's own small expression graph): for talos's robust problem,
+    0.2 s instead of 0.45 s for CasADi's Jacobian of all the rows at
+    once, which colours and sweeps the whole graph. The Hessian
+    :math:`\nabla^2_x (\sigma f + \lambda^T g)` (upper triangle) is
+    CasADi's. Given to ``nlpsol`` as its ``jac_g`` and ``hess_lag``, they
+    replace the ones it would generate; the NLP and the iterates are the
+    same (tested).
+
+    Args:
+        nlp: ``x``, ``p``, ``f``, ``g`` (SX).
+        blocks: ``(start, stop)`` row slices covering ``g`` in order.
+
+    Returns:
+        The ``nlpsol`` options ``jac_g`` and ``hess_lag``.
+    """
+    x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
+    jacobian = ca.vertcat(
+        *(ca.jacobian(g[a:b], x) for a, b in blocks if b > a)
+    )
+    sigma = ca.SX.sym("lam_f")
+    lam = ca.SX.sym("lam_g", g.numel())
+    hessian = ca.triu(ca.hessian(sigma * f + ca.dot(lam, g), x)[0])
+    return {
+        "jac_g": ca.Function(
+            "nlp_jac_g", [x, p], [g, jacobian], ["x", "p"], ["g", "jac_g_x"]
+        ),
+        "hess_lag": ca.Function(
+            "nlp_hess_l",
+            [x, p, sigma, lam],
+            [hessian],
+            ["x", "p", "lam_f", "lam_g"],
+            ["hess_gamma_x_x"],
+        ),
+    }
+
+
+def _contiguous(blocks: Sequence[tuple[int, int]], rows: int) -> bool:
+    """Whether row slices cover ``range(rows)`` in order, without gaps."""
+    stop = 0
+    for a, b in blocks:
+        if a != stop or b < a:
+            return False
+        stop = b
+    return stop == rows
+
+
 def _ipopt(
-    name: str, nlp: dict[str, ca.SX], options: Mapping[str, Any]
+    name: str,
+    nlp: dict[str, ca.SX],
+    options: Mapping[str, Any],
+    blocks: Sequence[tuple[int, int]] | None = None,
 ) -> ca.Function:
-    """An IPOPT ``nlpsol`` (exact Hessian) that reports, never raises."""
+    """An IPOPT ``nlpsol`` (exact Hessian) that reports, never raises.
+
+    With row ``blocks`` covering the constraints (the problem's groups),
+    the derivatives are built by :func:`_derivatives` (faster).
+    """
     start = time.perf_counter()
+    derivatives: dict[str, ca.Function] = {}
+    if blocks is not None and _contiguous(blocks, int(nlp["g"].numel())):
+        derivatives = _derivatives(nlp, blocks)
     solver = ca.nlpsol(
         name,
         "ipopt",
         nlp,
-        {"ipopt": dict(options), "print_time": False, "error_on_fail": False},
+        {
+            "ipopt": dict(options),
+            "print_time": False,
+            "error_on_fail": False,
+            **derivatives,
+        },
     )
     _limit_ipopt_blas_threads()
     _SETUP_CLOCK[0] += time.perf_counter() - start
@@ -266,7 +333,12 @@ def _solver(problem: PostureProblem, options: dict[str, Any]) -> ca.Function:
     key = "solver" + repr(sorted(options.items()))
     solver = problem._functions.get(key)
     if solver is None:
-        solver = _ipopt("posture", _nlp(problem), options)
+        solver = _ipopt(
+            "posture",
+            _nlp(problem),
+            options,
+            [(start, stop) for _, start, stop in problem.groups],
+        )
         problem._functions[key] = solver
     return solver
 

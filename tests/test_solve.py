@@ -341,3 +341,47 @@ def test_far_start_uses_ipopt_own_start_and_keeps_user_options():
     mine = {**defaults, "mu_init": 1e-3}
     kept = solve_module._far_start(problem, far, mine)
     assert kept["mu_init"] == 1e-3 and kept["mu_strategy"] == "monotone"
+
+
+def test_blockwise_derivatives_equal_casadis_own():
+    """The jac_g and hess_lag given to nlpsol are CasADi's derivatives."""
+    import casadi as ca
+
+    from posegen.solve import _derivatives, _nlp
+
+    problem = load_scenario(EXAMPLES / "talos_feet_hand.json").build(
+        robust=True
+    )
+    nlp = _nlp(problem)
+    blocks = [(a, b) for _, a, b in problem.groups]
+    assert len(blocks) > 10  # several groups: the blocks are exercised
+    ours = _derivatives(nlp, blocks)
+    x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
+    sigma, lam = ca.SX.sym("s"), ca.SX.sym("l", g.numel())
+    reference = ca.Function(
+        "reference",
+        [x, p, sigma, lam],
+        [
+            ca.jacobian(g, x),
+            ca.hessian(sigma * f + ca.dot(lam, g), x)[0],
+        ],
+    )
+    rng = np.random.default_rng(5)
+    x0 = problem.initial_guess()
+    for _ in range(3):
+        xv = x0 + 0.05 * rng.normal(size=x0.size)
+        lv = rng.normal(size=g.numel())
+        sv = float(rng.uniform(0.5, 2.0))
+        jacobian, hessian = (
+            np.asarray(ca.DM(m).full())
+            for m in reference(xv, problem.p_value, sv, lv)
+        )
+        g_ours, jac_ours = ours["jac_g"](xv, problem.p_value)
+        (hess_ours,) = [ours["hess_lag"](xv, problem.p_value, sv, lv)]
+        assert np.allclose(
+            np.asarray(g_ours).ravel(), problem.constraint_values(xv)
+        )
+        assert np.allclose(jac_ours.full(), jacobian, rtol=1e-12, atol=1e-12)
+        assert np.allclose(
+            hess_ours.full(), np.triu(hessian), rtol=1e-12, atol=1e-12
+        )
