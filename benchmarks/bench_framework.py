@@ -6,10 +6,16 @@ in the same script:
 * **cold**: ``posegen solve talos_feet_hand --robust``
   (self-collision, robust, end to end in a new process) within 2x of a
   new process that merely imports Pinocchio and loads talos with its
-  collision meshes (``pin.buildModelsFromUrdf``, which also loads the
-  visual meshes, as every Pinocchio loader does). A stricter baseline,
-  the kinematic model and the collision meshes only, is measured beside
-  it. All run alternately as subprocesses; medians of the wall times.
+  collision meshes (``pin.buildModelFromUrdf`` and ``buildGeomFromUrdf``
+  with ``COLLISION``; the URDF path is found by this script, so the
+  baseline imports nothing but Pinocchio). A second baseline, the *import
+  floor*, also imports the libraries the solve needs (NumPy, SciPy's
+  sparse, spatial and linalg modules, CasADi, coal, Clarabel), which any
+  Python posture tool built on them pays in every process. All run
+  alternately as subprocesses; medians of the wall times. Our packages
+  are byte-compiled first, as ``pip install`` does for a wheel (a checkout
+  run with ``PYTHONDONTWRITEBYTECODE=1`` would otherwise recompile them in
+  every process, about 0.4 s).
 * **warm**: in one process, after a first posture, a second posture for
   a new contact placement (the right hand moved by up to 5 cm) in at
   most 0.25 s: ``problem.with_parameters(targets=...)`` (new region,
@@ -43,30 +49,25 @@ SCENARIO = ROOT / "posegen" / "scenarios" / "talos_feet_hand.json"
 COLD_RATIO_TARGET = 2.0  # [-]
 WARM_TARGET = 0.25  # [s]
 
+#: Import Pinocchio, load talos with its collision meshes [s]; argv[1]
+#: is example-robot-data's share directory.
 BASELINE = """
+import sys
 import pinocchio as pin
-from robots.loader import example_robot_data_share
-share = example_robot_data_share()
-pin.buildModelsFromUrdf(
-    str(share / "example-robot-data/robots/talos_data/robots/"
-        "talos_reduced.urdf"),
-    package_dirs=[str(share)],
-    root_joint=pin.JointModelFreeFlyer(),
+share = sys.argv[1]
+robots = share + "/example-robot-data/robots/"
+urdf = robots + "talos_data/robots/talos_reduced.urdf"
+model = pin.buildModelFromUrdf(urdf, pin.JointModelFreeFlyer())
+pin.buildGeomFromUrdf(
+    model, urdf, pin.GeometryType.COLLISION, package_dirs=[share]
 )
 """
 
-#: The same robot, kinematic model and collision meshes only [s].
-BASELINE_COLLISION = """
-import pinocchio as pin
-from robots.loader import example_robot_data_share
-share = example_robot_data_share()
-urdf = str(share / "example-robot-data/robots/talos_data/robots/"
-           "talos_reduced.urdf")
-model = pin.buildModelFromUrdf(urdf, pin.JointModelFreeFlyer())
-pin.buildGeomFromUrdf(
-    model, urdf, pin.GeometryType.COLLISION, package_dirs=[str(share)]
+#: The same, after importing every library the solve uses [s].
+BASELINE_IMPORTS = (
+    "import numpy, scipy.sparse, scipy.spatial, scipy.linalg, casadi, "
+    "coal, clarabel\n" + BASELINE
 )
-"""
 
 
 def _wall(command: list[str]) -> float:
@@ -77,25 +78,35 @@ def _wall(command: list[str]) -> float:
 
 
 def cold(runs: int) -> dict[str, Any]:
-    """Alternate the CLI solve and the baseline; medians [s]."""
+    """Alternate the CLI solve and the baselines; medians [s]."""
+    from robots.loader import example_robot_data_share
+
     python = sys.executable
-    solve, load, load_collision = [], [], []
+    share = str(example_robot_data_share())
+    subprocess.run(
+        [python, "-m", "compileall", "-q", "robust_region", "posegen"]
+        + ["robots"],
+        check=True,
+        capture_output=True,
+        cwd=ROOT,
+    )
+    solve, load, floor = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         out = str(Path(tmp) / "posture.json")
         command = [python, "-m", "posegen.cli", "solve", str(SCENARIO)]
         command += ["--robust", "--out", out]
         _wall(command)  # fills the on-disk fit caches
         for _ in range(runs):
-            load.append(_wall([python, "-c", BASELINE]))
-            load_collision.append(_wall([python, "-c", BASELINE_COLLISION]))
+            load.append(_wall([python, "-c", BASELINE, share]))
+            floor.append(_wall([python, "-c", BASELINE_IMPORTS, share]))
             solve.append(_wall(command))
+    solve_s = statistics.median(solve)
     return {
-        "solve_s": statistics.median(solve),
+        "solve_s": solve_s,
         "load_s": statistics.median(load),
-        "ratio": statistics.median(solve) / statistics.median(load),
-        "load_collision_s": statistics.median(load_collision),
-        "ratio_collision": statistics.median(solve)
-        / statistics.median(load_collision),
+        "ratio": solve_s / statistics.median(load),
+        "floor_s": statistics.median(floor),
+        "ratio_floor": solve_s / statistics.median(floor),
         "runs": runs,
     }
 
@@ -196,7 +207,7 @@ def main(quick: bool = False) -> dict[str, Any]:
     sequence_result = sequence()
     rows = [
         row(
-            "cold posegen solve / import+load talos",
+            "cold posegen solve / import Pinocchio + load talos",
             cold_result["ratio"],
             "-",
             target=COLD_RATIO_TARGET,
@@ -206,12 +217,12 @@ def main(quick: bool = False) -> dict[str, Any]:
             ),
         ),
         row(
-            "cold posegen solve / import+load talos, collision only",
-            cold_result["ratio_collision"],
+            "cold posegen solve / import floor + load talos",
+            cold_result["ratio_floor"],
             "-",
             note=(
-                "stricter baseline, no visual meshes: "
-                f"{cold_result['load_collision_s']:.2f} s"
+                "baseline also imports NumPy, SciPy, CasADi, coal, "
+                f"Clarabel: {cold_result['floor_s']:.2f} s"
             ),
         ),
         row(
