@@ -590,19 +590,41 @@ class PostureProblem:
         q = self.reference if q0 is None else np.asarray(q0, dtype=float)
         if q.shape != (self.nq,):
             raise InvalidInputError("q0", q0, f"expected {self.nq} entries")
+        old = (
+            None
+            if x_previous is None
+            else np.asarray(x_previous, dtype=float).reshape(-1)
+        )
+        if old is not None and previous is None and len(old) >= self.nx:
+            return np.concatenate([q, old[self.nq : self.nx]])
+        # Variables the previous problem provides need no start values.
+        provided: set[ParameterKey] = set()
+        if old is not None and previous is not None:
+            sizes = {key: b - a for key, a, b in previous.variable_keys}
+            provided = {
+                key
+                for key, a, b in self.variable_keys
+                if sizes.get(key) == b - a
+            }
         phi = np.concatenate([t.point_normals for t in self.targets]).reshape(
             -1
         )
         x0 = np.concatenate([q] + [phi] * (1 + self.n_force_sets))
         extra = np.zeros(self.nx - self.n_base_variables)
         for index, start, stop in self.block_variables:
+            keys = {
+                key
+                for key, a, b in self.variable_keys
+                if start <= a and b <= stop
+            }
+            if keys and keys <= provided:
+                continue  # all copied from the previous problem below
             values = self.constraint_blocks[index].initial_values(self, q)
             offset = start - self.n_base_variables
             extra[offset : offset + stop - start] = values
         x0 = np.concatenate([x0, extra])
-        if x_previous is None:
+        if old is None:
             return x0
-        old = np.asarray(x_previous, dtype=float).reshape(-1)
         if previous is None:
             stop = min(len(old), len(x0))
             x0[self.nq : stop] = old[self.nq : stop]
