@@ -109,7 +109,7 @@ from .environment import (
 )
 from .exceptions import InvalidInputError
 from .kinematics import SymbolicKinematics
-from .meshes import _geometry_vertices
+from .meshes import _geometry_vertices, points_sphere
 
 CollisionGeometry = Literal["capsules", "polytopes"]
 
@@ -387,17 +387,12 @@ class PolytopeSet(BodySet):
         super().__init__(robot, bodies)
         self._convex = [_convex(np.asarray(b.vertices)) for b in self.bodies]
         # Bounding spheres in the joint frames (distance lower bounds).
-        boxes = [
-            (np.min(b.vertices, axis=0), np.max(b.vertices, axis=0))
+        spheres = [
+            points_sphere(np.asarray(b.vertices, dtype=float))
             for b in self.bodies
         ]
-        self._centres = np.array([0.5 * (lo + hi) for lo, hi in boxes])
-        self._radii = np.array(
-            [
-                np.linalg.norm(np.asarray(b.vertices) - c, axis=1).max()
-                for b, c in zip(self.bodies, self._centres)
-            ]
-        )
+        self._centres = np.array([c for c, _ in spheres]).reshape(-1, 3)
+        self._radii = np.array([r for _, r in spheres], dtype=float)
 
     def self_pairs(self) -> tuple[tuple[int, int], ...]:  # noqa: D102
         index = {

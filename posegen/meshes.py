@@ -79,6 +79,15 @@ _PAIR_INDICES: weakref.WeakKeyDictionary[RobotModel, np.ndarray] = (
 )
 
 
+def points_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """A sphere containing points (n, 3) [m]: centre (3,) [m], radius [m].
+
+    The centre of their bounding box and the farthest point from it.
+    """
+    centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
+    return centre, float(np.linalg.norm(points - centre, axis=1).max())
+
+
 def _bounding_sphere(
     geometry: coal.CollisionGeometry,
 ) -> tuple[np.ndarray, float]:
@@ -91,8 +100,7 @@ def _bounding_sphere(
     """
     vertices = _geometry_vertices(geometry)
     if vertices is not None:
-        centre = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
-        return centre, float(np.linalg.norm(vertices - centre, axis=1).max())
+        return points_sphere(vertices)
     radius = float(geometry.radius)
     half = float(getattr(geometry, "halfLength", 0.0))
     if isinstance(geometry, coal.Cylinder):
