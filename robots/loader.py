@@ -104,7 +104,6 @@ from .robot_descriptions_ import PREFIX as ROBOT_DESCRIPTIONS_PREFIX
 from .robot_descriptions_ import module_paths
 from .surface_cache import (
     load_surfaces,
-    mesh_stamps,
     save_surfaces,
     surfaces_cache_path,
     surfaces_key,
@@ -738,6 +737,41 @@ def _visual_subset(
     )
 
 
+def _mesh_stamps(
+    urdf_path: Path, package_dirs: Sequence[Path], links: set[str]
+) -> list[str]:
+    """Path, size and modification time of the visual meshes of links.
+
+    The surface cache's key (:func:`robots.surface_cache.surfaces_key`):
+    editing a measured mesh file in place invalidates the cached surfaces.
+
+    Returns:
+        One ``"name|path|size|mtime_ns"`` entry per mesh, in URDF order
+        (the name alone when it does not resolve to a file).
+    """
+    stamps = []
+    for link in ElementTree.parse(urdf_path).getroot().iter("link"):
+        if link.get("name") not in links:
+            continue
+        for visual in link.findall("visual"):
+            for mesh in visual.iter("mesh"):
+                filename = mesh.get("filename", "")
+                if filename.startswith(PACKAGE_URI):
+                    path = _package_file(filename, package_dirs)
+                elif "://" in filename:
+                    path = None
+                else:
+                    path = urdf_path.parent / filename
+                if path is None or not path.is_file():
+                    stamps.append(filename)
+                    continue
+                status = path.stat()
+                stamps.append(
+                    f"{filename}|{path}|{status.st_size}|{status.st_mtime_ns}"
+                )
+    return stamps
+
+
 class _LazyVisualModel:
     """A robot's full visual geometry, built on first use (thread-safe).
 
@@ -978,7 +1012,7 @@ def _build(description: RobotDescription, files: RobotFiles) -> RobotModel:
         files.srdf_sha256,
         postures[REFERENCE_POSTURE],
         collision_model,
-        mesh_stamps(urdf_path, files.package_dirs, measured_links),
+        _mesh_stamps(urdf_path, files.package_dirs, measured_links),
     )
     path = surfaces_cache_path(description.name, key)
     measured = None if path is None else load_surfaces(path, key)
@@ -1071,6 +1105,14 @@ def _is_catalog_relative(description: RobotDescription, location: str) -> bool:
     )
 
 
+def _package_file(uri: str, directories: Sequence[Path]) -> Path | None:
+    """The first existing ``directory / rest`` of a ``package://rest`` URI."""
+    relative = uri[len(PACKAGE_URI) :]
+    return next(
+        (d / relative for d in directories if (d / relative).is_file()), None
+    )
+
+
 def _resolve_location(
     description: RobotDescription,
     key: str,
@@ -1091,10 +1133,9 @@ def _resolve_location(
             raise RobotDataNotFoundError(str(path))
         return path
     if location.startswith(PACKAGE_URI):
-        relative = location[len(PACKAGE_URI) :]
-        for directory in search_dirs:
-            if (directory / relative).is_file():
-                return (directory / relative).resolve()
+        found = _package_file(location, search_dirs)
+        if found is not None:
+            return found.resolve()
         raise InvalidRobotDescriptionError(
             key,
             location,

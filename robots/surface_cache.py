@@ -24,9 +24,8 @@ from __future__ import annotations
 
 import hashlib
 import logging
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from xml.etree import ElementTree
 
 import numpy as np
 import pinocchio as pin
@@ -46,59 +45,6 @@ logger = logging.getLogger(__name__)
 #: Version of the cached layout; bump it to invalidate on-disk caches.
 SURFACE_VERSION = 1
 
-_PACKAGE_URI = "package://"
-
-
-def _mesh_file(
-    filename: str, urdf_directory: Path, package_dirs: Sequence[Path]
-) -> Path | None:
-    """The file a URDF mesh name resolves to, or None if none exists."""
-    if filename.startswith(_PACKAGE_URI):
-        relative = filename[len(_PACKAGE_URI) :]
-        package, _, rest = relative.partition("/")
-        candidates = [d / relative for d in package_dirs] + [
-            d / rest for d in package_dirs if d.name == package
-        ]
-    elif "://" in filename:
-        return None
-    else:
-        candidates = [urdf_directory / filename]
-    return next((c for c in candidates if c.is_file()), None)
-
-
-def mesh_stamps(
-    urdf_path: Path, package_dirs: Sequence[Path], links: Iterable[str]
-) -> list[str]:
-    """Path, size and modification time of the visual meshes of links.
-
-    Args:
-        urdf_path: The URDF file.
-        package_dirs: Directories ``package://`` URIs are looked up in.
-        links: Names of the links whose visual meshes are measured.
-
-    Returns:
-        One ``"name|path|size|mtime_ns"`` entry per mesh, in URDF order
-        (the name alone when it does not resolve to a file).
-    """
-    wanted = set(links)
-    stamps = []
-    root = ElementTree.parse(urdf_path).getroot()
-    for link in root.iter("link"):
-        if link.get("name") not in wanted:
-            continue
-        for visual in link.findall("visual"):
-            for mesh in visual.iter("mesh"):
-                filename = mesh.get("filename", "")
-                path = _mesh_file(filename, urdf_path.parent, package_dirs)
-                if path is None:
-                    stamps.append(filename)
-                    continue
-                status = path.stat()
-                stamps.append(
-                    f"{filename}|{path}|{status.st_size}|{status.st_mtime_ns}"
-                )
-    return stamps
-
 
 def surfaces_key(
     description: RobotDescription,
@@ -116,7 +62,8 @@ def surfaces_key(
         srdf_sha256: SHA-256 of the SRDF's content, or None.
         reference: Configuration the surfaces are measured at (nq,).
         collision_model: The collision geometry.
-        stamps: :func:`mesh_stamps` of the measured visual meshes.
+        stamps: One entry per measured visual mesh file (its name, path,
+            size and modification time; ``robots.loader`` reads them).
 
     Returns:
         Hexadecimal SHA-256 (see the module docstring).
