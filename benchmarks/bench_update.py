@@ -40,12 +40,7 @@ SLACK = 1e-6  # [m] accepted when checking one inner inside another outer
 
 def shifted(stance: Stance, delta: np.ndarray) -> Stance:
     """The stance with contact :data:`CONTACT` moved by ``delta`` [m]."""
-    contacts = list(stance.contacts)
-    c = contacts[CONTACT]
-    contacts[CONTACT] = Contact(
-        np.asarray(c.position) + delta, c.normal, c.friction, c.name
-    )
-    return stance.replace(contacts=contacts)
+    return stance.with_contact_moved(CONTACT, delta)
 
 
 def nested(inner: Any, outer: Any) -> bool:

@@ -213,6 +213,10 @@ class RegionOptions:
         default_environment: Whether the environment is the targets'
             default one (and so moves with them).
         ground: With the default environment, whether it has a floor.
+        region_directions: Supporting directions of the region built with
+            the problem (:attr:`robust_region.region.Region.directions`),
+            from which the regions of moved contacts start; None for
+            none (static polygons, direct formulation).
     """
 
     formulation: str = "region"
@@ -223,6 +227,7 @@ class RegionOptions:
     reference: np.ndarray | None = None
     default_environment: bool = True
     ground: bool = True
+    region_directions: np.ndarray | None = None
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:
@@ -935,7 +940,9 @@ class PostureProblem:
         elif options.formulation == "region" and (
             moved or accelerations is not None
         ):
-            region = _region(stance, G, options.region_tol)
+            region = _region(
+                stance, G, options.region_tol, options.region_directions
+            )
         users = dict(old.user_parameters)
         for name, value in (values or {}).items():
             if name not in users:
@@ -1176,12 +1183,22 @@ def compose_problem(
 
 
 def _region(
-    stance: Stance, accelerations: AccelerationSet | None, tol: float | None
+    stance: Stance,
+    accelerations: AccelerationSet | None,
+    tol: float | None,
+    directions: np.ndarray | None = None,
 ) -> ComRegion:
-    """The static polygon's prism or the robust polyhedron of a stance."""
+    """The static polygon's prism or the robust polyhedron of a stance.
+
+    A robust polyhedron starts from ``directions`` when given (those of
+    the region of nearby contacts: the same certified result at its
+    tolerance, with less geometry; :func:`robust_com_region`).
+    """
     extra = {} if tol is None else {"tol": tol}
     if accelerations is not None:
-        return robust_com_region(stance, accelerations, **extra)
+        return robust_com_region(
+            stance, accelerations, directions=directions, **extra
+        )
     return static_com_region(stance, **extra)
 
 
@@ -1387,6 +1404,9 @@ def build_posture_problem(
         reference=_frozen(q_base.copy()),
         default_environment=default_env,
         ground=ground,
+        region_directions=(
+            None if com_region is None else com_region.region.directions
+        ),
     )
     return compose_problem(
         data, blocks, cost_blocks, options=options, stance=stance

@@ -100,7 +100,11 @@ def static_com_region(stance: Stance, *, tol: float = STATIC_TOL) -> ComRegion:
 
 
 def robust_com_region(
-    stance: Stance, accelerations: AccelerationSet, *, tol: float = ROBUST_TOL
+    stance: Stance,
+    accelerations: AccelerationSet,
+    *,
+    tol: float = ROBUST_TOL,
+    directions: npt.ArrayLike | None = None,
 ) -> ComRegion:
     """Inner approximation of the robust polyhedron :math:`P` of ``G``.
 
@@ -108,11 +112,16 @@ def robust_com_region(
         stance: Contacts, mass and gravity.
         accelerations: The set G (its vertices :math:`g_k`).
         tol: Relative volume gap of the recursive projection [-].
+        directions: Start directions of the projection (the
+            ``directions`` of the region of nearby contacts), or None for
+            the axes (see :func:`robust_region.region.robust_polyhedron`).
 
     Returns:
         The polyhedron ``H c <= b`` (conservative).
     """
-    region = robust_polyhedron(stance, accelerations, tol=tol)
+    region = robust_polyhedron(
+        stance, accelerations, tol=tol, directions=directions
+    )
     inner = region.inner
     H, b = _normalized(
         np.asarray(inner.A, dtype=float), np.asarray(inner.b, dtype=float)

@@ -20,7 +20,9 @@ Stance file (all lengths in m, mass in kg, gravity in m/s^2, forces in N)::
      "stop_reason": "tol"}
 
 with ``A x <= b`` in world coordinates [m]; optional keys ``height`` [m],
-``accelerations`` [m/s^2], ``radius`` [m/s^2] and ``timings`` [s].
+``accelerations`` [m/s^2], ``radius`` [m/s^2], ``timings`` [s] and
+``directions`` (unit rows, the start of a region for a nearby stance;
+see :attr:`~robust_region.region.Region.directions`).
 
 ``converged`` says whether the refinement met the request: ``gap``, the
 relative gap :math:`(M_{out} - M_{in}) / M_{in}` [-] of the areas [m^2]
@@ -203,6 +205,8 @@ def region_to_dict(region: Region) -> dict[str, Any]:
         out["accelerations"] = np.asarray(region.accelerations).tolist()
     if region.radius is not None:
         out["radius"] = region.radius
+    if region.directions is not None:
+        out["directions"] = np.asarray(region.directions).tolist()
     return out
 
 
@@ -344,8 +348,24 @@ def region_from_dict(data: Any) -> Region:
             if root.get("radius") is None
             else _number(root["radius"], "radius")
         ),
+        directions=_directions(root.get("directions")),
         **convergence,
     )
+
+
+def _directions(value: Any) -> np.ndarray | None:
+    """The optional ``directions`` key: unit rows (3), or None."""
+    if value is None:
+        return None
+    directions = _matrix(value, "directions", 3)
+    norms = np.linalg.norm(directions, axis=1)
+    if not np.allclose(norms, 1.0, rtol=0.0, atol=1e-9):
+        bad = int(np.argmax(np.abs(norms - 1.0)))
+        raise FormatError(
+            f"directions[{bad}]", f"expected a unit vector, norm {norms[bad]}"
+        )
+    directions.setflags(write=False)
+    return directions
 
 
 def save_region(region: Region, path: str | Path) -> None:

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .contacts import cross_rows
 from .conversions import polyhedron_from_halfspaces
 from .exceptions import GeometryError
 from .polytope import HALFSPACE_TOL, Polyhedron, plane_heights
@@ -64,13 +65,41 @@ def _grow(array: np.ndarray, size: int, fill: float | int) -> np.ndarray:
     return grown
 
 
-def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Orthonormal ``(u, w)`` with :math:`u \\times w = n` (unit ``n``)."""
-    axis = np.zeros(3)
-    axis[int(np.argmin(np.abs(normal)))] = 1.0
-    u = np.cross(normal, axis)
-    u /= np.linalg.norm(u)
-    return u, np.cross(normal, u)
+def _facet_cycles(
+    vertices: np.ndarray, normals: np.ndarray, member: np.ndarray
+) -> list[list[int]]:
+    """Vertex ids of each facet polygon, sorted by angle around its centre.
+
+    All facets at once: in the orthonormal basis :math:`(u, w)` of each
+    plane (:math:`u \\times w = n`), the angle of every member vertex
+    about the mean of the facet's vertices, then one sort by (facet,
+    angle); counter-clockwise seen from outside.
+
+    Args:
+        vertices: Vertices [m], shape ``(k, 3)``.
+        normals: Unit facet normals, shape ``(m, 3)``.
+        member: Incidence, ``member[v, f]`` when vertex ``v`` is on facet
+            ``f``, shape ``(k, m)``; at least three vertices per facet.
+
+    Returns:
+        One list of vertex ids per facet.
+    """
+    facet, vertex = np.nonzero(member.T)  # grouped by facet
+    count = np.bincount(facet, minlength=normals.shape[0])
+    start = np.cumsum(count) - count
+    xyz = vertices[vertex]
+    centre = np.add.reduceat(xyz, start, axis=0) / count[:, None]
+    axis = np.eye(3)[np.argmin(np.abs(normals), axis=1)]
+    u = cross_rows(normals, axis)
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    w = cross_rows(normals, u)
+    rel = xyz - centre[facet]
+    angle = np.arctan2(
+        np.einsum("ij,ij->i", rel, w[facet]),
+        np.einsum("ij,ij->i", rel, u[facet]),
+    )
+    ordered = vertex[np.lexsort((angle, facet))].tolist()
+    return [ordered[a : a + c] for a, c in zip(start.tolist(), count.tolist())]
 
 
 class OuterApproximation:
@@ -252,13 +281,10 @@ class OuterApproximation:
         rows, cols = np.nonzero(member)
         rank = np.arange(rows.size) - (np.cumsum(degree) - degree)[rows]
         self.vertex_planes[rows, rank] = cols
-        self.cycles = []
-        for f in range(m):
-            index = np.flatnonzero(member[:, f])
-            u, w = _plane_basis(self.planes4[f, :3])
-            rel = vertices[index] - vertices[index].mean(axis=0)
-            order = np.argsort(np.arctan2(rel @ w, rel @ u))
-            self.cycles.append(index[order].tolist())
+        cycles: list[list[int] | None] = [
+            *_facet_cycles(vertices, self.planes4[:m, :3], member)
+        ]
+        self.cycles = cycles
         self._refan(list(range(m)))
         self.volume = sum(
             h * a / 3.0

@@ -357,6 +357,22 @@ class RecursiveProjection3D:
         """
         return self._offs.copy()
 
+    def supporting_directions(self) -> np.ndarray:
+        """The query directions that shape the approximations, ``(m, d)``.
+
+        Those whose support point is a vertex of the inner approximation
+        or whose plane is a facet of the outer one, in query order; the
+        others (points inside the hull, redundant planes) no longer matter.
+        These are the directions to start the region of a nearby stance
+        from (``init_directions``): restarting from them does not make a
+        chain of such regions grow.
+        """
+        vertices = self.inner.vertices
+        keep = (self._pts[:, None, :] == vertices[None]).all(axis=2).any(1)
+        normals = self.outer.A
+        keep |= (self._dirs @ normals.T).max(axis=1) > 1.0 - _SAME_DIRECTION
+        return self._dirs[keep].copy()
+
     @property
     def inner(self) -> Polyhedron:
         """Inner approximation :math:`\\operatorname{conv}\\{c^*\\}`.

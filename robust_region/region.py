@@ -35,6 +35,7 @@ from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
+from scipy.spatial import ConvexHull, QhullError
 from tqdm import tqdm
 
 from .accelerations import AccelerationSet, explicit
@@ -174,6 +175,12 @@ class Region:
         stop_reason: Why the refinement stopped: ``"tol"``, ``"abs_tol"``,
             ``"exact"`` (the approximations coincide), ``"max_iter"`` or
             ``"time_limit"``; None when unknown (older files).
+        directions: Unit query directions of a 3D recursive projection
+            (``"recursive"`` and ``"bounds"``) whose support point is a
+            vertex of its inner approximation or whose plane is a facet
+            of its outer one, shape ``(m, 3)``: the ``directions`` to
+            start the region of a nearby stance from (see
+            :func:`robust_polyhedron`). None for other regions.
     """
 
     dimension: int
@@ -191,6 +198,7 @@ class Region:
     tol: float | None = None
     abs_tol: float = 0.0
     stop_reason: str | None = None
+    directions: np.ndarray | None = None
 
     @property
     def measure_inner(self) -> float:
@@ -281,6 +289,56 @@ def _check_tolerances(
         raise InvalidInputError(
             "time_limit", time_limit, "must be None or a number > 0 [s]"
         )
+
+
+#: The six axis directions, Algorithm 1's default start (3D).
+_AXES = np.vstack([np.eye(3), -np.eye(3)])
+
+
+def start_directions(directions: npt.ArrayLike | None) -> np.ndarray | None:
+    """Validated start directions of a 3D recursive projection.
+
+    Rows are normalised and exact duplicates dropped. The planes of the
+    start directions must bound the region: directions that do not
+    positively span :math:`\\mathbb{R}^3` (the origin not strictly inside
+    their convex hull) get the six axis directions added.
+
+    Args:
+        directions: Directions, shape ``(m, 3)``, or None (the axes).
+
+    Returns:
+        Unit directions ``(k, 3)`` (None for None).
+
+    Raises:
+        InvalidInputError: Not an ``(m, 3)`` array of finite non-zero rows.
+    """
+    if directions is None:
+        return None
+    d = np.asarray(directions, dtype=float)
+    if d.ndim != 2 or d.shape[1] != 3 or d.shape[0] == 0:
+        raise InvalidInputError(
+            "directions", d.shape, "expected an (m, 3) array, m >= 1"
+        )
+    norms = np.linalg.norm(d, axis=1)
+    if not np.isfinite(norms).all() or (norms <= 0.0).any():
+        bad = int(np.flatnonzero(~(np.isfinite(norms) & (norms > 0)))[0])
+        raise InvalidInputError(
+            f"directions[{bad}]", d[bad], "expected a finite non-zero vector"
+        )
+    d = np.unique(d / norms[:, None], axis=0)
+    try:
+        hull = ConvexHull(d)
+        spans = bool((hull.equations[:, 3] < -_SPAN_MARGIN).all())
+    except QhullError:  # flat or too few directions
+        spans = False
+    if not spans:
+        d = np.unique(np.vstack([d, _AXES]), axis=0)
+    return d
+
+
+#: How far inside the convex hull of start directions the origin must be
+#: [-] for their planes to bound every region.
+_SPAN_MARGIN = 1e-6
 
 
 def _remaining(time_limit: float | None, start: float) -> float | None:
@@ -573,6 +631,7 @@ def _recursive_region(
     solver_options: Mapping[str, Any],
     start: float,
     radius: float | None = None,
+    directions: np.ndarray | None = None,
 ) -> Region:
     """Algorithm 1 on a support problem (recursive and bounds methods).
 
@@ -581,22 +640,30 @@ def _recursive_region(
     :math:`Q_\\lambda` (``build`` of the stance with the ball's radius
     times :data:`~robust_region.curved.RELAXED_RADIUS_SCALE`) with the
     gap measured on the intersections with the ball, and the returned
-    pair is cut by the ball polytopes (:func:`_ball_region`).
+    pair is cut by the ball polytopes (:func:`_ball_region`). It starts
+    from ``directions`` (validated by :func:`start_directions`) when
+    given, else from the six axes; with a ball, the six axes still decide
+    whether the ball binds, as without a start.
     """
 
     def begin(
-        of: Stance, clip: Ball | None
+        of: Stance, clip: Ball | None, init: np.ndarray | None
     ) -> tuple[SupportProblem, SupportOracle, RecursiveProjection3D]:
         """The support problem of ``of``, its oracle, Algorithm 1 started."""
         problem = build(of)
         oracle = SupportOracle(problem, **fast_solver_options(solver_options))
         try:
-            return problem, oracle, RecursiveProjection3D(oracle, ball=clip)
+            engine = RecursiveProjection3D(
+                oracle, init_directions=init, ball=clip
+            )
         except InfeasibleError as exn:
             raise NoEquilibriumError(problem.accelerations) from exn
+        return problem, oracle, engine
 
     ball = stance.com_ball
-    problem, oracle, engine = begin(stance, None)
+    problem, oracle, engine = begin(
+        stance, None, directions if ball is None else None
+    )
     clip: Ball | None = None
     calls = 0
     if ball is not None:
@@ -613,7 +680,10 @@ def _recursive_region(
                 )
             )
             clip = Ball.checked(ball.center, ball.radius)
-            problem, oracle, engine = begin(relaxed, clip)
+            problem, oracle, engine = begin(relaxed, clip, directions)
+        elif directions is not None:
+            calls = oracle.calls
+            problem, oracle, engine = begin(stance, None, directions)
     if clip is not None:
         engine_tol, engine_abs = (
             (1.0 - BALL_SHARE) * tol,
@@ -660,6 +730,7 @@ def _recursive_region(
         tol=float(tol),
         abs_tol=float(abs_tol),
         stop_reason=reason,
+        directions=engine.supporting_directions(),
     )
     return _report(function, region, max_iter, time_limit)
 
@@ -740,6 +811,7 @@ def robust_polyhedron(
     max_iter: int | None = None,
     time_limit: float | None = None,
     progress: bool = False,
+    directions: npt.ArrayLike | None = None,
     **solver_options: Any,
 ) -> Region:
     r"""Robust static stability polyhedron P for a polytope G (section V).
@@ -791,6 +863,24 @@ def robust_polyhedron(
     and planes through them as facets (the ``inner`` polytope is inside the
     curved set, ``outer`` outside it).
 
+    **Starting from known directions** (a planner in a loop): Algorithm 1
+    starts from the six axes; ``directions=previous.directions``, the
+    region of a nearby stance (contacts moved a few centimetres), starts
+    it from that region's supporting directions instead. They are all
+    queried first, and the approximations built once from their support
+    points and planes (one hull and one vertex enumeration instead of one
+    incremental update per query); the refinement then goes on as usual.
+    The result is certified and meets ``tol`` exactly as without them (the
+    same stopping rule; it is another pair, not the same one). It saves
+    geometry, not SOCPs: each start direction costs one, usually a few
+    more than the refinement from the axes needs, and a chain of such
+    calls (each from the previous result) keeps adding the few directions
+    its refinements add (about 1.3x the count of a region from the axes
+    before it levels off), so restart from one reference region's
+    directions to keep the count fixed. For a few millimetres with both
+    safeguards, :func:`~robust_region.update.update_polyhedron` also
+    reuses the force certificates.
+
     Args:
         stance: Contacts, mass and safeguards.
         accelerations: G as an
@@ -811,6 +901,10 @@ def robust_polyhedron(
             outer approximations and ``converged=False`` (the
             initialization always runs). None for no limit.
         progress: Show a tqdm bar on stderr over the refinement.
+        directions: Start directions of the recursive method, shape
+            ``(m, 3)`` (e.g. another region's :attr:`Region.directions`);
+            completed with the six axes if their planes might not bound
+            the region (:func:`start_directions`). None for the axes.
         **solver_options: Clarabel settings.
 
     Returns:
@@ -834,6 +928,7 @@ def robust_polyhedron(
             else DEFAULT_MAX_ITER_3D
         )
     _check_tolerances(tol, abs_tol, max_iter, time_limit)
+    init = start_directions(directions)
     start = time.perf_counter()
     _check_stance_rank(stance)
     if method == "recursive":
@@ -849,10 +944,17 @@ def robust_polyhedron(
             progress=progress,
             solver_options=solver_options,
             start=start,
+            directions=init,
         )
     if method != "prisms":
         raise InvalidInputError(
             "method", method, "expected 'recursive' or 'prisms'"
+        )
+    if init is not None:
+        raise InvalidInputError(
+            "directions",
+            init.shape,
+            "start directions are for the recursive method only",
         )
     from .prisms import prism_intersection
 
@@ -907,6 +1009,7 @@ def bounds_polyhedron(
     max_iter: int | None = None,
     time_limit: float | None = None,
     progress: bool = False,
+    directions: npt.ArrayLike | None = None,
     **solver_options: Any,
 ) -> Region:
     r"""Conservative robust polyhedron for a ball G (eq. 8 as the SOCP 18).
@@ -925,6 +1028,7 @@ def bounds_polyhedron(
         max_iter: Maximum iterations; None for :data:`DEFAULT_MAX_ITER_3D`.
         time_limit: Wall-time budget [s] (see :func:`robust_polyhedron`).
         progress: Show a tqdm bar on stderr over the refinement.
+        directions: Start directions (see :func:`robust_polyhedron`).
         **solver_options: Clarabel settings.
 
     Returns:
@@ -936,6 +1040,7 @@ def bounds_polyhedron(
     if max_iter is None:
         max_iter = DEFAULT_MAX_ITER_3D
     _check_tolerances(tol, abs_tol, max_iter, time_limit)
+    init = start_directions(directions)
     start = time.perf_counter()
     _check_stance_rank(stance)
     return _recursive_region(
@@ -951,4 +1056,5 @@ def bounds_polyhedron(
         solver_options=solver_options,
         start=start,
         radius=r,
+        directions=init,
     )

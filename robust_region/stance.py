@@ -306,6 +306,33 @@ class Stance:
         fields.update(changes)
         return Stance(**fields)
 
+    def with_contact_moved(self, index: int, delta: npt.ArrayLike) -> Stance:
+        """The stance with contact ``index`` translated by ``delta`` [m].
+
+        Its normal, friction and name are kept (a contact shift, as in
+        :func:`robust_region.update.update_polyhedron`).
+
+        Raises:
+            InvalidInputError: No contact ``index``, or ``delta`` is not a
+                finite (3,) vector.
+        """
+        n = len(self.contacts)
+        if (
+            isinstance(index, bool)
+            or not isinstance(index, int | np.integer)
+            or not 0 <= index < n
+        ):
+            raise InvalidInputError(
+                "index", index, f"expected an integer 0 <= index < {n}"
+            )
+        shift = as_vector("delta", delta, 3)
+        contacts = list(self.contacts)
+        c = contacts[index]
+        contacts[index] = Contact(
+            c.position + shift, c.normal, c.friction, c.name
+        )
+        return self.replace(contacts=contacts)
+
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Stance):
             return NotImplemented

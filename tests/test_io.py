@@ -90,6 +90,23 @@ def test_region_round_trip(tmp_path, paper):
         assert back.measure_inner == pytest.approx(region.measure_inner)
         save_region(region, tmp_path / "r.json")
         assert load_region(tmp_path / "r.json").iterations == region.iterations
+        if region.directions is None:
+            assert "directions" not in doc and back.directions is None
+        else:
+            np.testing.assert_array_equal(back.directions, region.directions)
+
+
+def test_region_directions_must_be_unit_rows(paper):
+    region = robust_polyhedron(
+        paper, acc.lozenge(0.55, paper.gravity), tol=0.1
+    )
+    doc = json.loads(json.dumps(region_to_dict(region)))
+    doc["directions"][2] = [0.0, 0.0, 2.0]
+    with pytest.raises(FormatError, match=r"directions\[2\]"):
+        region_from_dict(doc)
+    doc["directions"] = [[1.0, 0.0]]
+    with pytest.raises(FormatError, match="directions"):
+        region_from_dict(doc)
 
 
 def test_region_format_errors():

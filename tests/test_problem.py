@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -131,3 +133,37 @@ def test_fixed_contact_rejects_a_half_turn(robot):
     assert ("contact", 2.0, "left_foot orientation sign") in [
         (g, round(v, 9), w) for g, v, w in details
     ]
+
+
+def test_moved_contacts_region_starts_from_the_built_one(robot, problem):
+    """with_parameters: a certified region, from the old directions."""
+    from robust_region import accelerations as acc
+    from robust_region.feasibility import is_in_equilibrium
+    from robust_region.region import robust_polyhedron
+
+    G = acc.lozenge(1.0, (0.0, 0.0, -9.81))
+    robust = build_posture_problem(
+        robot, problem.targets, accelerations=G, region_tol=2e-2
+    )
+    built = robust.com_region.region
+    np.testing.assert_array_equal(
+        robust.options.region_directions, built.directions
+    )
+    feet = list(robust.targets)
+    moved = pin.SE3(feet[0].placement)
+    moved.translation = moved.translation + np.array([0.03, 0.02, 0.0])
+    feet[0] = replace(feet[0], placement=moved)
+    again = robust.with_parameters(targets=feet)
+    region = again.com_region.region
+    scratch = robust_polyhedron(again.stance, G, tol=2e-2)
+    assert region.converged and region.relative_gap <= 2e-2
+    # Started from the built region's directions: they were all queried.
+    assert region.solver_calls >= len(built.directions)
+    assert region.iterations < scratch.iterations
+    # Independent checks on the new stance: every inner vertex is robust,
+    # and both pairs bound the same set.
+    for vertex in region.inner.vertices[:: max(1, len(region.inner.b) // 8)]:
+        assert is_in_equilibrium(again.stance, vertex, G.accelerations)
+    for x, y in ((region, scratch), (scratch, region)):
+        assert np.all(x.inner.vertices @ y.outer.A.T <= y.outer.b + 1e-6)
+    assert len(again.com_region.b) <= again.data.region_capacity

@@ -377,3 +377,111 @@ def test_property_prisms_meet_the_3d_tol(data):
     assert np.all(region.outer.contains(region.inner.vertices, tol=1e-7))
     rng = np.random.default_rng(2)
     certify(stance, region, G, rng, n_vertices=4, beyond=1.05)
+
+
+# -- start directions (a region for a nearby stance) -------------------------
+
+
+def sandwiched(a, b, slack=1e-6):
+    """Each pair's inner lies in the other's outer (they bound one set)."""
+    for x, y in ((a, b), (b, a)):
+        values = x.inner.vertices @ y.outer.A.T
+        assert np.all(values <= y.outer.b + slack)
+
+
+@pytest.mark.parametrize("seed", [3, 8, 13, 21])
+def test_start_directions_give_a_certified_region_of_a_moved_stance(seed):
+    """Random stance, random contact moved 1-5 cm: same set within tol."""
+    rng = np.random.default_rng(seed)
+    stance = examples.random_stance(rng, contacts=(3, 5))
+    G = acc.lozenge(0.3, stance.gravity)
+    before = robust_polyhedron(stance, G, tol=2e-2)
+    assert before.directions is not None
+    np.testing.assert_allclose(np.linalg.norm(before.directions, axis=1), 1.0)
+    index = int(rng.integers(len(stance.contacts)))
+    u = rng.normal(size=3)
+    moved = stance.with_contact_moved(
+        index, rng.uniform(0.01, 0.05) * u / np.linalg.norm(u)
+    )
+    try:
+        scratch = robust_polyhedron(moved, G, tol=2e-2)
+    except NoEquilibriumError:
+        with pytest.raises(NoEquilibriumError):
+            robust_polyhedron(moved, G, tol=2e-2, directions=before.directions)
+        return
+    warm = robust_polyhedron(moved, G, tol=2e-2, directions=before.directions)
+    assert warm.converged and warm.relative_gap <= 2e-2
+    sandwiched(warm, scratch)
+    ratio = warm.measure_inner / scratch.measure_inner
+    assert abs(ratio - 1.0) <= max(warm.relative_gap, scratch.relative_gap)
+    certify(moved, warm, G, rng, n_vertices=5)
+
+
+def test_start_directions_skip_most_of_the_refinement(paper):
+    G = acc.lozenge(0.55, paper.gravity)
+    before = robust_polyhedron(paper, G, tol=1e-2)
+    moved = paper.with_contact_moved(0, [0.01, 0.0, 0.0])
+    scratch = robust_polyhedron(moved, G, tol=1e-2)
+    warm = robust_polyhedron(moved, G, tol=1e-2, directions=before.directions)
+    sandwiched(warm, scratch)
+    # Nearly all the work is in the start: few refinement steps remain.
+    assert warm.iterations < scratch.iterations / 4
+    assert warm.solver_calls >= len(before.directions)
+
+
+def test_start_directions_of_a_ball_bounded_region(rng):
+    """The curved path (Algorithm 1 on the relaxation, cut by the ball)."""
+    stance = examples.grasp_stance()
+    G = acc.lozenge(0.55, stance.gravity)
+    before = robust_polyhedron(stance, G, tol=3e-2)
+    moved = stance.with_contact_moved(1, [0.0, 0.01, 0.005])
+    scratch = robust_polyhedron(moved, G, tol=3e-2)
+    warm = robust_polyhedron(moved, G, tol=3e-2, directions=before.directions)
+    assert "ball" in warm.timings and warm.converged
+    sandwiched(warm, scratch)
+    certify(moved, warm, G, rng, n_vertices=4)
+
+
+def test_start_directions_that_do_not_bound_get_the_axes(paper):
+    G = acc.lozenge(0.55, paper.gravity)
+    up = robust_polyhedron(paper, G, tol=2e-2, directions=[[0.0, 0.0, 1.0]])
+    half = robust_polyhedron(
+        paper, G, tol=2e-2, directions=[[1, 0, 0.2], [0, 1, 0.2], [-1, -1, 0]]
+    )
+    scratch = robust_polyhedron(paper, G, tol=2e-2)
+    for region in (up, half):
+        assert region.converged
+        sandwiched(region, scratch)
+
+
+@pytest.mark.parametrize(
+    "directions",
+    [
+        [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]],
+        [[np.nan, 0.0, 1.0]],
+        [[1.0, 0.0]],
+        np.zeros((0, 3)),
+    ],
+)
+def test_bad_start_directions_raise(paper, directions):
+    G = acc.lozenge(0.55, paper.gravity)
+    with pytest.raises(InvalidInputError, match="directions"):
+        robust_polyhedron(paper, G, directions=directions)
+
+
+def test_start_directions_are_for_the_recursive_method(paper):
+    G = acc.lozenge(0.55, paper.gravity)
+    with pytest.raises(InvalidInputError, match="recursive"):
+        robust_polyhedron(paper, G, method="prisms", directions=np.eye(3))
+    assert robust_polyhedron(paper, G, method="prisms").directions is None
+    assert static_polygon(paper).directions is None
+
+
+def test_bounds_polyhedron_takes_start_directions(paper):
+    before = bounds_polyhedron(paper, 0.3, tol=2e-2)
+    moved = paper.with_contact_moved(2, [0.0, -0.01, 0.0])
+    scratch = bounds_polyhedron(moved, 0.3, tol=2e-2)
+    warm = bounds_polyhedron(
+        moved, 0.3, tol=2e-2, directions=before.directions
+    )
+    sandwiched(warm, scratch)

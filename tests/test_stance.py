@@ -105,3 +105,23 @@ def test_com_ball_membership():
     assert s.in_com_ball(pts).tolist() == [True, True, False, True]
     assert s.in_com_ball(pts, tol=0.2).tolist() == [True] * 4
     assert make().in_com_ball(pts).all()  # no ball: no bound
+
+
+def test_with_contact_moved(paper):
+    moved = paper.with_contact_moved(1, [0.01, -0.02, 0.003])
+    np.testing.assert_array_equal(
+        moved.positions[1], paper.positions[1] + [0.01, -0.02, 0.003]
+    )
+    np.testing.assert_array_equal(
+        moved.positions[[0, 2]], paper.positions[[0, 2]]
+    )
+    np.testing.assert_array_equal(moved.normals, paper.normals)
+    np.testing.assert_array_equal(moved.frictions, paper.frictions)
+    assert moved.com_ball == paper.com_ball
+    assert moved.force_limit == paper.force_limit
+    for index in (3, -1, 1.0, True):
+        with pytest.raises(InvalidInputError, match="index"):
+            paper.with_contact_moved(index, [0.0, 0.0, 0.0])
+    for delta in ([0.0, 0.0], [np.nan, 0.0, 0.0]):
+        with pytest.raises(InvalidInputError, match="delta"):
+            paper.with_contact_moved(0, delta)

@@ -21,12 +21,7 @@ TOL = 2e-2
 
 def shifted(stance: Stance, index: int, delta) -> Stance:
     """The stance with contact ``index`` moved by ``delta`` [m]."""
-    contacts = list(stance.contacts)
-    c = contacts[index]
-    contacts[index] = Contact(
-        np.asarray(c.position) + np.asarray(delta), c.normal, c.friction
-    )
-    return stance.replace(contacts=contacts)
+    return stance.with_contact_moved(index, delta)
 
 
 @pytest.fixture(scope="module")
