@@ -12,6 +12,11 @@ without clarabel, and the agreement with the scratch region (each inner
 approximation inside the other's outer one), and the fallback when a
 contact is added. Target: <= 10 ms after a 1 cm shift.
 
+The same stances are also computed by the second route, which needs no
+safeguard and reuses no certificate: Algorithm 1 started from the
+directions of the original stance's region
+(``robust_polyhedron(new, G, directions=P.directions)``).
+
 Run: ``.venv/bin/python benchmarks/bench_update.py [--quick]``.
 """
 
@@ -59,6 +64,9 @@ def main(quick: bool = False) -> dict[str, Any]:
     track_timing, tracked = measure(
         lambda: track_polyhedron(stance, G, tol=TOL), runs=1 if quick else 3
     )
+    # The second route: Algorithm 1 started from P's directions (no
+    # certificates reused, any stance).
+    reference = robust_polyhedron(stance, G, tol=TOL)
     curve: list[dict[str, Any]] = []
     for size in shifts:
         samples: list[dict[str, Any]] = []
@@ -72,8 +80,14 @@ def main(quick: bool = False) -> dict[str, Any]:
             def scratch_run(new: Stance = new) -> Any:
                 return robust_polyhedron(new, G, tol=TOL)
 
+            def start_run(new: Stance = new) -> Any:
+                return robust_polyhedron(
+                    new, G, tol=TOL, directions=reference.directions
+                )
+
             timing, updated = measure(update, runs=runs)
             base, scratch = measure(scratch_run, runs=max(1, runs // 2))
+            started_timing, started = measure(start_run, runs=runs)
             report = updated.update
             samples.append(
                 {
@@ -91,6 +105,14 @@ def main(quick: bool = False) -> dict[str, Any]:
                     and nested(scratch.inner, updated.outer),
                     "inner_m3": updated.measure_inner,
                     "scratch_inner_m3": scratch.measure_inner,
+                    "start_median_s": started_timing.median,
+                    "start_cpu_median_s": started_timing.cpu_median,
+                    "start_socps": started.solver_calls,
+                    "start_iterations": started.iterations,
+                    "start_relative_gap": started.relative_gap,
+                    "start_agrees": nested(started.inner, scratch.outer)
+                    and nested(scratch.inner, started.outer),
+                    "scratch_socps": scratch.solver_calls,
                 }
             )
         curve.append(
@@ -105,6 +127,12 @@ def main(quick: bool = False) -> dict[str, Any]:
                 ),
                 "scratch_cpu_median_s": float(
                     np.median([s["scratch_cpu_median_s"] for s in samples])
+                ),
+                "start_median_s": float(
+                    np.median([s["start_median_s"] for s in samples])
+                ),
+                "start_cpu_median_s": float(
+                    np.median([s["start_cpu_median_s"] for s in samples])
                 ),
                 "samples": samples,
             }
@@ -126,7 +154,9 @@ def main(quick: bool = False) -> dict[str, Any]:
         one_cm["scratch_cpu_median_s"] / one_cm["cpu_median_s"]
     )
     largest = curve[-1]
-    agree = all(s["agrees"] for c in curve for s in c["samples"])
+    agree = all(
+        s["agrees"] and s["start_agrees"] for c in curve for s in c["samples"]
+    )
     gaps = [s["relative_gap"] for c in curve for s in c["samples"]]
     rows = [
         row(
@@ -147,6 +177,23 @@ def main(quick: bool = False) -> dict[str, Any]:
             "ms",
             cpu=one_cm["scratch_cpu_median_s"] * 1e3,
             note="robust_polyhedron(method='recursive'), the baseline",
+        ),
+        row(
+            "start from P's directions after 1 cm (median)",
+            one_cm["start_median_s"] * 1e3,
+            "ms",
+            cpu=one_cm["start_cpu_median_s"] * 1e3,
+            note=(
+                "robust_polyhedron(..., directions=P.directions), any "
+                "stance; SOCPs/iterations "
+                + ", ".join(
+                    f"{s['start_socps']}/{s['start_iterations']}"
+                    for s in one_cm["samples"]
+                )
+                + " (scratch "
+                + ", ".join(str(s["scratch_socps"]) for s in one_cm["samples"])
+                + f"); P has {len(reference.directions)} directions"
+            ),
         ),
         row(
             "track_polyhedron, once (median)",
@@ -178,7 +225,8 @@ def main(quick: bool = False) -> dict[str, Any]:
                 cpu=c["cpu_median_s"] * 1e3,
                 note=(
                     "scratch "
-                    f"{c['scratch_median_s'] * 1e3:.0f} ms; "
+                    f"{c['scratch_median_s'] * 1e3:.0f} ms, start from P's "
+                    f"directions {c['start_median_s'] * 1e3:.0f} ms; "
                     + "; ".join(
                         f"{s['path']} {s['reused']}/{s['resolved']}"
                         f"/{s['refined']}"
