@@ -36,11 +36,13 @@ plane's bound would be infinite); other stances raise
 :class:`~robust_region.exceptions.InvalidInputError` and are computed
 with :func:`~robust_region.region.robust_polyhedron`.
 
-It falls back to a computation from scratch (:func:`track_polyhedron`)
-when the structure changed (a contact added or removed, a safeguard
-added or dropped, another mass) or when the refinement needs more than
-``max_refine`` new directions per old one (a large shift); the result
-says which path it took (:attr:`TrackedRegion.update`).
+It falls back to a computation from scratch (:func:`track_polyhedron`,
+started from the old region's directions, which saves most of the
+geometry of Algorithm 1) when the structure changed (a contact added or
+removed, a safeguard added or dropped, another mass) or when the
+refinement needs more than ``max_refine`` new directions per old one (a
+large shift); the result says which path it took
+(:attr:`TrackedRegion.update`).
 
 **What is certified.** Up to floating-point rounding of the checks:
 
@@ -114,6 +116,7 @@ from .region import (
     DEFAULT_MAX_ITER_3D,
     Region,
     as_acceleration_set,
+    start_directions,
 )
 from .socp import SupportProblem, build_support_problem
 from .solver import ConicSolver, fast_solver_options
@@ -512,6 +515,7 @@ def track_polyhedron(
     tol: float = 1e-2,
     refine_to: float = DEFAULT_REFINE_TO,
     max_iter: int | None = None,
+    directions: Any = None,
     **solver_options: Any,
 ) -> TrackedRegion:
     """Robust polyhedron P from scratch, with its update certificates.
@@ -533,6 +537,10 @@ def track_polyhedron(
             (room for the next updates).
         max_iter: Iteration budget; None for
             :data:`~robust_region.region.DEFAULT_MAX_ITER_3D`.
+        directions: Start directions of Algorithm 1, shape ``(m, 3)``
+            (another region's, see
+            :func:`~robust_region.region.robust_polyhedron`); None for the
+            six axes.
         **solver_options: Clarabel settings.
 
     Returns:
@@ -548,6 +556,7 @@ def track_polyhedron(
     """
     start = time.perf_counter()
     _check_request(tol, refine_to, DEFAULT_MAX_REFINE)
+    init = start_directions(directions)
     G = as_acceleration_set(accelerations)
     budget = DEFAULT_MAX_ITER_3D if max_iter is None else int(max_iter)
     problem = build_support_problem(stance, G.accelerations)
@@ -555,7 +564,7 @@ def track_polyhedron(
     _require_bounded(stance, layout)
     support = _Support(problem, solver_options)
     try:
-        engine = RecursiveProjection3D(support)
+        engine = RecursiveProjection3D(support, init_directions=init)
     except InfeasibleError as exn:
         raise NoEquilibriumError(problem.accelerations) from exn
     reason = engine.run(tol=refine_to * tol, max_iter=budget)
@@ -682,12 +691,15 @@ def update_polyhedron(
     )
 
     def full(reason: str) -> TrackedRegion:
+        # From the old directions: the new region is another one, but
+        # usually close (a contact added, a large shift).
         region = track_polyhedron(
             new_stance,
             G,
             tol=tol_,
             refine_to=refine_to,
             max_iter=max_iter,
+            directions=P.record.directions if len(P.record) else None,
             **solver_options,
         )
         return _with(region, start, UpdateReport(path="full", reason=reason))

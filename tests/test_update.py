@@ -143,6 +143,17 @@ def test_new_contact_set_falls_back(tracked, paper):
     result = update_polyhedron(tracked, fewer)
     assert result.update.path == "full"
     assert "contact set" in result.update.reason
+    # Started from the old directions (all queried), then certified as
+    # any tracked region: its inner vertices pass an independent SOCP and
+    # it bounds the same set as a computation from the axes.
+    assert result.solver_calls >= len(tracked.record)
+    assert result.relative_gap <= TOL
+    G = acc.lozenge(0.55, paper.gravity)
+    for v in result.inner.vertices[:: max(1, len(result.inner.b) // 6)]:
+        assert is_in_equilibrium(fewer, v, G)
+    scratch = robust_polyhedron(fewer, G, tol=TOL)
+    assert contains(scratch.outer, result.inner.vertices, 1e-6).all()
+    assert contains(result.outer, scratch.inner.vertices, 1e-6).all()
 
 
 def test_chained_updates_and_other_units(tracked, paper):
