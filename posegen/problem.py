@@ -943,6 +943,13 @@ class PostureProblem:
             region = _region(
                 stance, G, options.region_tol, options.region_directions
             )
+            if (
+                len(region.b) > old.region_capacity
+                and options.region_directions is not None
+            ):
+                # The start directions add to the facets (a far move):
+                # from the axes, as the built region, fewer facets.
+                region = _region(stance, G, options.region_tol)
         users = dict(old.user_parameters)
         for name, value in (values or {}).items():
             if name not in users:

@@ -167,3 +167,30 @@ def test_moved_contacts_region_starts_from_the_built_one(robot, problem):
     for x, y in ((region, scratch), (scratch, region)):
         assert np.all(x.inner.vertices @ y.outer.A.T <= y.outer.b + 1e-6)
     assert len(again.com_region.b) <= again.data.region_capacity
+
+
+def test_moved_region_from_the_axes_when_the_rows_would_not_fit(
+    robot, problem
+):
+    """A start-directions region with more facets than rows: axes instead."""
+    from robust_region import accelerations as acc
+    from robust_region.region import robust_polyhedron
+
+    G = acc.lozenge(1.0, (0.0, 0.0, -9.81))
+    robust = build_posture_problem(
+        robot, problem.targets, accelerations=G, region_tol=2e-2
+    )
+    feet = list(robust.targets)
+    moved = pin.SE3(feet[1].placement)
+    moved.translation = moved.translation + np.array([-0.1, -0.05, 0.0])
+    feet[1] = replace(feet[1], placement=moved)
+    again = robust.with_parameters(targets=feet)
+    axes = robust_polyhedron(again.stance, G, tol=2e-2)
+    started = again.com_region.region
+    assert len(started.inner.b) > len(axes.inner.b)  # the premise
+    tight = replace(
+        robust, data=replace(robust.data, region_capacity=len(axes.inner.b))
+    )
+    fitted = tight.with_parameters(targets=feet).com_region
+    assert len(fitted.b) <= len(axes.inner.b)
+    assert fitted.region.solver_calls == axes.solver_calls
