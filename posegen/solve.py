@@ -104,7 +104,12 @@ DEFAULT_FEASIBILITY_TOL: float = 1e-7
 #: the four talos examples (static and robust, 2 cores): 7-45 iterations
 #: (14-42 with the monotone barrier, 28-75 with IPOPT's defaults:
 #: mu_init 0.1, pushes 1e-2); warm re-solves after a 5 cm hand move, 6-12
-#: iterations (15-19 monotone).
+#: iterations (15-19 monotone). MUMPS orders the KKT matrix by AMD
+#: (``mumps_pivot_order`` 0; its default, 7, chooses by itself): the same
+#: iterates, about 25 % less IPOPT time per iteration on these NLPs
+#: (witness suite, same run: IPOPT time summed 14.9 -> 11.6 s static and
+#: 14.0 -> 10.6 s robust, iterations equal in 104 of 105 scenarios; warm
+#: talos re-solves 94 -> 69 ms; METIS, PORD and QAMD were no faster).
 DEFAULT_IPOPT_OPTIONS: Mapping[str, Any] = {
     "print_level": 0,
     "sb": "yes",
@@ -117,6 +122,7 @@ DEFAULT_IPOPT_OPTIONS: Mapping[str, Any] = {
     "warm_start_mult_bound_push": 1e-6,
     "mu_init": 1e-4,
     "mu_strategy": "adaptive",
+    "mumps_pivot_order": 0,
 }
 
 
