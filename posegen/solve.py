@@ -110,6 +110,11 @@ DEFAULT_FEASIBILITY_TOL: float = 1e-7
 #: (witness suite, same run: IPOPT time summed 14.9 -> 11.6 s static and
 #: 14.0 -> 10.6 s robust, iterations equal in 104 of 105 scenarios; warm
 #: talos re-solves 94 -> 69 ms; METIS, PORD and QAMD were no faster).
+#: Iterative refinement of the linear solves only when the residual
+#: test asks for it (``min_refinement_steps`` 0; IPOPT's default is one
+#: step always): another 12-14 % (suite, same run: 10.2 -> 9.0 s static,
+#: 9.9 -> 8.5 s robust, 1373 -> 1380 and 1234 -> 1236 iterations, all
+#: verified).
 DEFAULT_IPOPT_OPTIONS: Mapping[str, Any] = {
     "print_level": 0,
     "sb": "yes",
@@ -123,6 +128,7 @@ DEFAULT_IPOPT_OPTIONS: Mapping[str, Any] = {
     "mu_init": 1e-4,
     "mu_strategy": "adaptive",
     "mumps_pivot_order": 0,
+    "min_refinement_steps": 0,
 }
 
 
