@@ -54,6 +54,11 @@ def nested(inner: Any, outer: Any) -> bool:
     return bool(np.all(values <= np.asarray(outer.b) + SLACK))
 
 
+def agree(a: Any, b: Any) -> bool:
+    """Whether two regions bound one set: each inner in the other outer."""
+    return nested(a.inner, b.outer) and nested(b.inner, a.outer)
+
+
 def main(quick: bool = False) -> dict[str, Any]:
     stance = paper_stance()
     G = acc.lozenge(GM, stance.gravity)
@@ -101,8 +106,7 @@ def main(quick: bool = False) -> dict[str, Any]:
                     "refined": report.refined,
                     "relative_gap": updated.relative_gap,
                     "scratch_relative_gap": scratch.relative_gap,
-                    "agrees": nested(updated.inner, scratch.outer)
-                    and nested(scratch.inner, updated.outer),
+                    "agrees": agree(updated, scratch),
                     "inner_m3": updated.measure_inner,
                     "scratch_inner_m3": scratch.measure_inner,
                     "start_median_s": started_timing.median,
@@ -110,8 +114,7 @@ def main(quick: bool = False) -> dict[str, Any]:
                     "start_socps": started.solver_calls,
                     "start_iterations": started.iterations,
                     "start_relative_gap": started.relative_gap,
-                    "start_agrees": nested(started.inner, scratch.outer)
-                    and nested(scratch.inner, started.outer),
+                    "start_agrees": agree(started, scratch),
                     "scratch_socps": scratch.solver_calls,
                 }
             )
@@ -154,7 +157,7 @@ def main(quick: bool = False) -> dict[str, Any]:
         one_cm["scratch_cpu_median_s"] / one_cm["cpu_median_s"]
     )
     largest = curve[-1]
-    agree = all(
+    all_agree = all(
         s["agrees"] and s["start_agrees"] for c in curve for s in c["samples"]
     )
     gaps = [s["relative_gap"] for c in curve for s in c["samples"]]
@@ -255,7 +258,7 @@ def main(quick: bool = False) -> dict[str, Any]:
             "reason": fallback.update.reason,
             "scratch_median_s": scratch_more.median,
         },
-        "agrees_with_scratch": agree,
+        "agrees_with_scratch": all_agree,
         "max_relative_gap": max(gaps),
         "rows": rows,
     }
