@@ -177,10 +177,13 @@ class Region:
             ``"time_limit"``; None when unknown (older files).
         directions: Unit query directions of a 3D recursive projection
             (``"recursive"`` and ``"bounds"``) whose support point is a
-            vertex of its inner approximation or whose plane is a facet
-            of its outer one, shape ``(m, 3)``: the ``directions`` to
-            start the region of a nearby stance from (see
-            :func:`robust_polyhedron`). None for other regions.
+            vertex of Algorithm 1's inner approximation or whose plane is
+            a facet of its outer one (for a region cut by its CoM ball,
+            those of the relaxation), shape ``(m, 3)``; for a tracked
+            region (:mod:`robust_region.update`), every direction of its
+            record. The ``directions`` to start the region of a nearby
+            stance from (see :func:`robust_polyhedron`); None for other
+            regions.
     """
 
     dimension: int

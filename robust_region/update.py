@@ -454,6 +454,7 @@ def _region(
         tol=float(tol),
         abs_tol=0.0,
         stop_reason=stop_reason,
+        directions=np.array(record.directions),
         stance=stance,
         record=record,
         update=report,

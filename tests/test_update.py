@@ -53,6 +53,8 @@ def test_tracked_region_is_a_certified_region(tracked):
     assert tracked.update.path == "scratch"
     assert tracked.converged and tracked.relative_gap <= TOL
     record = tracked.record
+    # Its directions (the start of a nearby region) are the record's.
+    np.testing.assert_array_equal(tracked.directions, record.directions)
     assert np.all(record.upper >= record.lower)
     assert np.all(record.upper - record.lower < 1e-6)
     assert contains(tracked.outer, tracked.inner.vertices, 1e-12).all()
