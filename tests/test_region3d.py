@@ -485,3 +485,35 @@ def test_bounds_polyhedron_takes_start_directions(paper):
         moved, 0.3, tol=2e-2, directions=before.directions
     )
     sandwiched(warm, scratch)
+
+
+@settings(
+    max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+@given(st.data())
+def test_property_any_start_directions_give_the_same_set(data):
+    """Random stance, random (possibly one-sided, duplicated) directions."""
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
+    for _ in range(20):  # the first random stance with a robust region
+        stance = examples.random_stance(rng, contacts=(3, 5))
+        G = acc.lozenge(0.3, stance.gravity)
+        try:
+            scratch = robust_polyhedron(stance, G, tol=3e-2, max_iter=200)
+            break
+        except (NoEquilibriumError, EmptyRegionError):
+            continue
+    else:
+        raise AssertionError("no robust region in 20 random stances")
+    m = data.draw(st.integers(1, 12))
+    rows = [
+        [data.draw(st.floats(-1.0, 1.0)) for _ in range(3)] for _ in range(m)
+    ]
+    rows = [r for r in rows if np.linalg.norm(r) > 1e-3] or [[0, 0, 1]]
+    if data.draw(st.booleans()):  # all in one half-space: not bounding
+        rows = [[x, y, abs(z) + 0.1] for x, y, z in rows]
+    rows += rows[:1]  # a duplicate
+    started = robust_polyhedron(
+        stance, G, tol=3e-2, max_iter=200, directions=rows
+    )
+    assert started.converged == scratch.converged
+    sandwiched(started, scratch)
