@@ -297,6 +297,10 @@ def _check_tolerances(
 #: The six axis directions, Algorithm 1's default start (3D).
 _AXES = np.vstack([np.eye(3), -np.eye(3)])
 
+#: How far inside the convex hull of start directions the origin must be
+#: [-] for their planes to bound every region.
+_SPAN_MARGIN = 1e-6
+
 
 def start_directions(directions: npt.ArrayLike | None) -> np.ndarray | None:
     """Validated start directions of a 3D recursive projection.
@@ -338,10 +342,6 @@ def start_directions(directions: npt.ArrayLike | None) -> np.ndarray | None:
         d = np.unique(np.vstack([d, _AXES]), axis=0)
     return d
 
-
-#: How far inside the convex hull of start directions the origin must be
-#: [-] for their planes to bound every region.
-_SPAN_MARGIN = 1e-6
 
 
 def _remaining(time_limit: float | None, start: float) -> float | None:
