@@ -343,7 +343,6 @@ def start_directions(directions: npt.ArrayLike | None) -> np.ndarray | None:
     return d
 
 
-
 def _remaining(time_limit: float | None, start: float) -> float | None:
     """Seconds left of ``time_limit`` counted from ``start`` (perf_counter).
 
