@@ -364,8 +364,10 @@ class RecursiveProjection3D:
         or whose plane is a facet of the outer one, in query order; the
         others (points inside the hull, redundant planes) no longer matter.
         These are the directions to start the region of a nearby stance
-        from (``init_directions``): restarting from them does not make a
-        chain of such regions grow.
+        from (``init_directions``). Usually every query qualifies (on the
+        paper's and talos's stances all did), so a chain of regions, each
+        started from the last, still gains the directions its refinements
+        add.
         """
         vertices = self.inner.vertices
         keep = (self._pts[:, None, :] == vertices[None]).all(axis=2).any(1)

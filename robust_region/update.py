@@ -93,6 +93,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from .certificates import (
@@ -516,7 +517,7 @@ def track_polyhedron(
     tol: float = 1e-2,
     refine_to: float = DEFAULT_REFINE_TO,
     max_iter: int | None = None,
-    directions: Any = None,
+    directions: npt.ArrayLike | None = None,
     **solver_options: Any,
 ) -> TrackedRegion:
     """Robust polyhedron P from scratch, with its update certificates.
